@@ -1,0 +1,14 @@
+# The discrete DMP an executor integrates (Ijspeert et al. 2013 form; paper eq. 21).
+# One DMP per degree of freedom, all sharing one canonical system and one set of basis functions.
+
+uint32 n_dofs            # number of degrees of freedom (joints)
+uint32 n_bases           # basis functions per DOF
+float64 duration         # movement duration [s]
+float64 dt               # integration time step [s]; the roll-out has round(duration / dt) + 1 steps
+float64[] start          # y0 per DOF [rad or task units], length n_dofs
+float64[] goal           # g per DOF, length n_dofs
+float64[] amplitude      # forcing-term amplitude factor per DOF (Schaal's s = (g - y0) / (g_fit - y0_fit)),
+                         # length n_dofs
+float64 alpha_z          # spring constant of the transformation system
+float64 beta_z           # damping constant (critical damping: alpha_z / 4)
+float64 alpha_x          # decay of the canonical system

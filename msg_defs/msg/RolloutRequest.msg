@@ -1,0 +1,26 @@
+# Learner -> executor: run one roll-out of the DMP with parameters theta + eps_t (paper Table I, step 1).
+
+uint16 CONTRACT_VERSION=1
+uint16 contract_version  # must equal CONTRACT_VERSION; an executor refuses any other
+
+string run_id            # identifies the training run; results of other runs are ignored
+uint32 update            # update (iteration) index this roll-out belongs to
+uint32 rollout           # roll-out index within the update; NOISELESS_ROLLOUT marks the evaluation roll-out
+uint32 NOISELESS_ROLLOUT=4294967295
+uint32 attempt           # 0 for the first issue, +1 for each reissue (timeout or failure)
+string executor_id       # the executor meant to run it; empty = any executor
+string task              # task name, e.g. "viapoint" or "dog"
+string task_params       # task parameters as a JSON object, e.g. {"dofs": 10}
+
+pi2_msgs/DmpDefinition dmp
+
+float64[] theta          # n_dofs * n_bases, row-major (dof, basis)
+
+# Exploration noise eps_t, piecewise constant in time (compact form of an (N, n_dofs, n_bases) array):
+# segment s holds from time step noise_start_steps[s] up to the next segment's start (or the end).
+# Per-step Gaussian noise is N segments; the paper's most-active-basis noise is n_bases segments.
+# No segments = a noiseless roll-out.
+uint32[] noise_start_steps    # S strictly increasing step indices, the first 0
+float64[] noise               # S * n_dofs * n_bases, row-major (segment, dof, basis)
+
+bool return_trajectory   # ask for the joint trajectory in the result (plots, replay checks)
