@@ -7,8 +7,10 @@ float64 duration         # movement duration [s]
 float64 dt               # integration time step [s]; the roll-out has round(duration / dt) + 1 steps
 float64[] start          # y0 per DOF [rad or task units], length n_dofs
 float64[] goal           # g per DOF, length n_dofs
-float64[] amplitude      # forcing-term amplitude factor per DOF (Schaal's s = (g - y0) / (g_fit - y0_fit)),
-                         # length n_dofs
+float64[] fit_amplitude  # g_fit - y0_fit of the demonstration theta was fitted to, length n_dofs; sets
+                         # the forcing term's amplitude factor s = (g - y0) / fit_amplitude (NaN: s = 1)
 float64 alpha_z          # spring constant of the transformation system
 float64 beta_z           # damping constant (critical damping: alpha_z / 4)
-float64 alpha_x          # decay of the canonical system
+float64 alpha_x          # decay rate of the canonical system
+float64 tau              # time constant [s]
+bool amplitude_scaling   # false: s = 1 for every DOF

@@ -11,7 +11,7 @@ uint32 n_bases
 float64[] theta          # parameters after the update, n_dofs * n_bases, row-major (dof, basis)
 float64[] rollout_costs  # total cost of each roll-out the update used (new and reused)
 uint32[] rollout_updates # update index each of those roll-outs was executed in (reuse shows here)
-uint32[] rollout_indices # roll-out index each was executed as
+int32[] rollout_indices  # roll-out index each was executed as
 float64 noiseless_cost   # cost R of the noiseless roll-out with the new theta
 string[] measurement_names   # task measurements of the noiseless roll-out
 float64[] measurement_values

@@ -5,12 +5,14 @@ uint16 contract_version  # must equal CONTRACT_VERSION; an executor refuses any 
 
 string run_id            # identifies the training run; results of other runs are ignored
 uint32 update            # update (iteration) index this roll-out belongs to
-uint32 rollout           # roll-out index within the update; NOISELESS_ROLLOUT marks the evaluation roll-out
-uint32 NOISELESS_ROLLOUT=4294967295
+int32 rollout            # roll-out index within the update; -1 for the noiseless evaluation roll-out
+bool evaluation          # true for the noiseless roll-out of Table I, step 6
 uint32 attempt           # 0 for the first issue, +1 for each reissue (timeout or failure)
 string executor_id       # the executor meant to run it; empty = any executor
 string task              # task name, e.g. "viapoint" or "dog"
 string task_params       # task parameters as a JSON object, e.g. {"dofs": 10}
+bool has_seed            # whether the task's own randomness is re-seeded before the roll-out
+int64 seed
 
 pi2_msgs/DmpDefinition dmp
 

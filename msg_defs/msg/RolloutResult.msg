@@ -5,7 +5,7 @@ uint16 contract_version
 
 string run_id            # copied from the request
 uint32 update
-uint32 rollout
+int32 rollout
 uint32 attempt
 string executor_id       # the executor that ran it
 

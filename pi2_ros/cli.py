@@ -1,0 +1,57 @@
+"""The `pi2` command: training, benchmarks, bags and reports.
+
+Each subcommand lives in its own module, which provides ``add_arguments(parser)`` and ``run(args) -> int``;
+this file only maps names to modules. Subcommand modules keep their heavy imports inside ``run``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import sys
+from collections.abc import Sequence
+
+# (command words, module, one-line help)
+COMMANDS: list[tuple[tuple[str, ...], str, str]] = [
+    (("bench", "viapoint"), "pi2_ros.bench.viapoint", "via-point arm benchmark (the paper's table)"),
+    (("bench", "dog"), "pi2_ros.bench.dog", "robot-dog gap-jump benchmark (the paper's Fig. 2)"),
+]
+
+
+def _available() -> list[tuple[tuple[str, ...], str, str]]:
+    return [c for c in COMMANDS if importlib.util.find_spec(c[1]) is not None]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="pi2",
+        description="PI2 learning of DMP policies on ROS 2: train, benchmark, inspect and replay runs.",
+    )
+    groups: dict[str, argparse._SubParsersAction] = {}
+    top = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for words, module, help_text in _available():
+        subs = top
+        for depth, word in enumerate(words[:-1]):
+            key = " ".join(words[: depth + 1])
+            if key not in groups:
+                group = subs.add_parser(word, help=f"{word} subcommands")
+                groups[key] = group.add_subparsers(dest=f"sub{depth}", metavar="SUBCOMMAND", required=True)
+            subs = groups[key]
+        sub = subs.add_parser(words[-1], help=help_text, description=help_text)
+        sub.set_defaults(_module=module)
+        importlib.import_module(module).add_arguments(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(importlib.import_module(args._module).run(args) or 0)
+    except KeyboardInterrupt:
+        print("pi2: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

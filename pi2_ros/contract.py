@@ -1,0 +1,283 @@
+"""The learner/executor contract: pi2_msgs messages <-> core objects, in one place, with validation.
+
+Every message that crosses the wire is built here from core objects (:mod:`pi2_ros.core`) and turned back
+into them here, and every check of what arrives (contract version, sizes, finite numbers) lives here too,
+so the nodes only move data. A check that fails raises :class:`ContractError`, whose text names the
+message, the field and what is wrong: an executor answers with a refused result carrying that text, the
+learner refuses the result and reissues the roll-out. The contract is documented in msg_defs/README.md.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pi2_msgs import msg
+from pi2_ros.core.dmp import DMP, DMPConfig
+from pi2_ros.core.exploration import compress_noise, expand_noise
+from pi2_ros.core.task import RolloutRequest, RolloutResult
+
+__all__ = [
+    "CONTRACT_VERSION",
+    "ContractError",
+    "RequestContext",
+    "check_version",
+    "dmp_from_msg",
+    "dmp_to_msg",
+    "request_from_msg",
+    "request_to_msg",
+    "result_from_msg",
+    "result_to_msg",
+]
+
+#: The contract version this build speaks; every message carries it and a mismatch is refused.
+CONTRACT_VERSION: int = msg.RolloutRequest.CONTRACT_VERSION
+
+_STATUS_TO_MSG = {"ok": msg.RolloutResult.STATUS_OK, "failed": msg.RolloutResult.STATUS_FAILED,
+                  "refused": msg.RolloutResult.STATUS_REFUSED}
+_STATUS_FROM_MSG = {v: k for k, v in _STATUS_TO_MSG.items()}
+
+
+class ContractError(ValueError):
+    """A message that breaks the contract; the text names the message, the field and the problem."""
+
+
+@dataclass(frozen=True)
+class RequestContext:
+    """What a roll-out request carries besides the core :class:`RolloutRequest`.
+
+    Attributes:
+        task: task name (a key of :data:`pi2_sim.tasks.TASKS`).
+        task_params: the task's parameters (JSON object).
+        dmp: the DMP to integrate; start, goal: (n_dofs,) its start and goal.
+        executor_id: the executor meant to run it ("" = any).
+        attempt: 0 for the first issue, +1 per reissue.
+        return_trajectory: whether the result should carry the joint trajectory.
+    """
+
+    task: str
+    task_params: dict[str, Any]
+    dmp: DMP
+    start: np.ndarray
+    goal: np.ndarray
+    executor_id: str = ""
+    attempt: int = 0
+    return_trajectory: bool = False
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def check_version(message: Any) -> None:
+    """Refuse a message of another contract version (names both versions)."""
+    version = int(message.contract_version)
+    if version != CONTRACT_VERSION:
+        raise ContractError(
+            f"{type(message).__name__}: contract version {version} is not supported; this build speaks "
+            f"contract version {CONTRACT_VERSION} (see msg_defs/README.md)"
+        )
+
+
+def _finite(name: str, values: np.ndarray) -> np.ndarray:
+    if not np.all(np.isfinite(values)):
+        bad = int(np.flatnonzero(~np.isfinite(values.reshape(-1)))[0])
+        value = values.reshape(-1)[bad]
+        raise ContractError(f"{name} holds a non-finite value ({value}) at flat index {bad}")
+    return values
+
+
+def dmp_to_msg(dmp: DMP, start: np.ndarray, goal: np.ndarray) -> msg.DmpDefinition:
+    """The DMP definition an executor needs to integrate ``dmp`` from ``start`` to ``goal``."""
+    cfg = dmp.config
+    return msg.DmpDefinition(
+        n_dofs=cfg.n_dofs,
+        n_bases=cfg.n_bases,
+        duration=float(cfg.duration),
+        dt=float(cfg.dt),
+        start=np.asarray(start, dtype=float).reshape(-1),
+        goal=np.asarray(goal, dtype=float).reshape(-1),
+        fit_amplitude=np.asarray(dmp.fit_amplitude, dtype=float).reshape(-1),
+        alpha_z=float(cfg.alpha_z),
+        beta_z=float(cfg.beta),
+        alpha_x=float(cfg.alpha_phase),
+        tau=float(cfg.time_constant),
+        amplitude_scaling=bool(cfg.amplitude_scaling),
+    )
+
+
+def dmp_from_msg(m: msg.DmpDefinition) -> tuple[DMP, np.ndarray, np.ndarray]:
+    """Rebuild (dmp, start, goal) from a DmpDefinition, checking sizes and values."""
+    n_dofs, n_bases = int(m.n_dofs), int(m.n_bases)
+    if n_dofs < 1 or n_bases < 1:
+        raise ContractError(f"DmpDefinition: n_dofs ({n_dofs}) and n_bases ({n_bases}) must be >= 1")
+    arrays = {}
+    for name in ("start", "goal", "fit_amplitude"):
+        values = np.asarray(getattr(m, name), dtype=float)
+        if values.shape != (n_dofs,):
+            raise ContractError(f"DmpDefinition.{name} has {values.size} values, expected n_dofs = {n_dofs}")
+        arrays[name] = values
+    _finite("DmpDefinition.start", arrays["start"])
+    _finite("DmpDefinition.goal", arrays["goal"])
+    for name in ("duration", "dt", "alpha_z", "beta_z", "alpha_x", "tau"):
+        value = float(getattr(m, name))
+        if not (math.isfinite(value) and value > 0):
+            raise ContractError(f"DmpDefinition.{name} must be finite and > 0, got {value}")
+    try:
+        config = DMPConfig(
+            n_dofs=n_dofs, n_bases=n_bases, duration=float(m.duration), dt=float(m.dt),
+            alpha_z=float(m.alpha_z), beta_z=float(m.beta_z), alpha_x=float(m.alpha_x), tau=float(m.tau),
+            amplitude_scaling=bool(m.amplitude_scaling),
+        )
+        dmp = DMP(config, fit_amplitude=arrays["fit_amplitude"])
+    except ValueError as exc:
+        raise ContractError(f"DmpDefinition: {exc}") from exc
+    return dmp, arrays["start"], arrays["goal"]
+
+
+def request_to_msg(request: RolloutRequest, context: RequestContext) -> msg.RolloutRequest:
+    """Build the RolloutRequest message for ``request``: theta flat, noise in piecewise-constant form."""
+    theta = np.asarray(request.theta, dtype=float)
+    eps = np.asarray(request.eps, dtype=float)
+    if request.evaluation or not np.any(eps):
+        starts, values = np.zeros(0, dtype=np.int64), np.zeros((0, *theta.shape))
+    else:
+        starts, values = compress_noise(eps)
+    return msg.RolloutRequest(
+        contract_version=CONTRACT_VERSION,
+        run_id=request.run_id,
+        update=int(request.update),
+        rollout=int(request.index),
+        evaluation=bool(request.evaluation),
+        attempt=int(context.attempt),
+        executor_id=context.executor_id,
+        task=context.task,
+        task_params=json.dumps(context.task_params, sort_keys=True),
+        has_seed=request.seed is not None,
+        seed=int(request.seed) if request.seed is not None else 0,
+        dmp=dmp_to_msg(context.dmp, context.start, context.goal),
+        theta=theta.reshape(-1),
+        noise_start_steps=starts.astype(np.uint32),
+        noise=values.reshape(-1),
+        return_trajectory=bool(context.return_trajectory),
+    )
+
+
+def request_from_msg(m: msg.RolloutRequest) -> tuple[RolloutRequest, RequestContext]:
+    """Validate a RolloutRequest message and turn it into core objects.
+
+    Raises:
+        ContractError: wrong contract version, sizes that do not match the DMP definition, non-finite
+            parameters or noise, malformed noise segments, task parameters that are not a JSON object.
+    """
+    check_version(m)
+    where = f"RolloutRequest (run {m.run_id!r}, update {m.update}, roll-out {m.rollout})"
+    try:
+        dmp, start, goal = dmp_from_msg(m.dmp)
+    except ContractError as exc:
+        raise ContractError(f"{where}: {exc}") from exc
+    n_dofs, n_bases, n_steps = dmp.config.n_dofs, dmp.config.n_bases, dmp.config.n_steps
+    theta = np.asarray(m.theta, dtype=float)
+    if theta.size != n_dofs * n_bases:
+        raise ContractError(
+            f"{where}: theta has {theta.size} values, expected n_dofs * n_bases = {n_dofs} * {n_bases}"
+        )
+    theta = _finite(f"{where}: theta", theta.reshape(n_dofs, n_bases))
+    starts = np.asarray(m.noise_start_steps, dtype=np.int64)
+    values = np.asarray(m.noise, dtype=float)
+    if values.size != starts.size * n_dofs * n_bases:
+        raise ContractError(
+            f"{where}: noise has {values.size} values, expected {starts.size} segments * n_dofs * n_bases"
+            f" = {starts.size * n_dofs * n_bases}"
+        )
+    if starts.size == 0:
+        eps = np.zeros((n_steps, n_dofs, n_bases))
+    else:
+        values = _finite(f"{where}: noise", values.reshape(starts.size, n_dofs, n_bases))
+        try:
+            eps = expand_noise(starts, values, n_steps)
+        except ValueError as exc:
+            raise ContractError(f"{where}: noise_start_steps: {exc}") from exc
+    try:
+        params = json.loads(m.task_params) if m.task_params else {}
+    except json.JSONDecodeError as exc:
+        raise ContractError(f"{where}: task_params is not JSON: {exc}") from exc
+    if not isinstance(params, dict):
+        raise ContractError(f"{where}: task_params must be a JSON object, got {type(params).__name__}")
+    request = RolloutRequest(
+        run_id=m.run_id, update=int(m.update), index=int(m.rollout), theta=theta, eps=eps,
+        seed=int(m.seed) if m.has_seed else None, evaluation=bool(m.evaluation),
+    )
+    context = RequestContext(
+        task=m.task, task_params=params, dmp=dmp, start=start, goal=goal, executor_id=m.executor_id,
+        attempt=int(m.attempt), return_trajectory=bool(m.return_trajectory),
+    )
+    return request, context
+
+
+def result_to_msg(
+    result: RolloutResult, executor_id: str, attempt: int = 0, execution_time: float = 0.0
+) -> msg.RolloutResult:
+    """Build the RolloutResult message for ``result`` (a refused request has status "refused")."""
+    names = sorted(result.measurements)
+    trajectory = np.zeros(0) if result.trajectory is None else np.ravel(result.trajectory).astype(float)
+    return msg.RolloutResult(
+        contract_version=CONTRACT_VERSION,
+        run_id=result.run_id,
+        update=int(result.update),
+        rollout=int(result.index),
+        attempt=int(attempt),
+        executor_id=executor_id,
+        status=_STATUS_TO_MSG[result.status],
+        message=result.message,
+        state_costs=np.asarray(result.state_costs, dtype=float).reshape(-1),
+        terminal_cost=float(result.terminal_cost),
+        measurement_names=names,
+        measurement_values=np.array([result.measurements[k] for k in names], dtype=float),
+        trajectory=trajectory,
+        execution_time=float(execution_time),
+    )
+
+
+def refused_result(m: msg.RolloutRequest, executor_id: str, reason: str) -> msg.RolloutResult:
+    """The answer to a request that cannot be executed: same ids, status REFUSED, the reason."""
+    return msg.RolloutResult(
+        contract_version=CONTRACT_VERSION, run_id=m.run_id, update=m.update, rollout=m.rollout,
+        attempt=m.attempt, executor_id=executor_id, status=msg.RolloutResult.STATUS_REFUSED, message=reason,
+    )
+
+
+def result_from_msg(m: msg.RolloutResult, n_steps: int) -> RolloutResult:
+    """Validate a RolloutResult message and turn it into a core :class:`RolloutResult`.
+
+    A result whose status is not OK comes back as a failed/refused core result (its message kept). An OK
+    result must carry ``n_steps`` finite state costs and a finite terminal cost.
+
+    Raises:
+        ContractError: wrong contract version, unknown status, wrong number of state costs, NaN/inf costs,
+            measurement names and values of different lengths.
+    """
+    check_version(m)
+    where = f"RolloutResult from {m.executor_id!r} (update {m.update}, roll-out {m.rollout})"
+    if m.status not in _STATUS_FROM_MSG:
+        raise ContractError(f"{where}: unknown status {m.status}")
+    ids = {"run_id": m.run_id, "update": int(m.update), "index": int(m.rollout)}
+    if m.status != msg.RolloutResult.STATUS_OK:
+        return RolloutResult(**ids, status=_STATUS_FROM_MSG[m.status], message=m.message)
+    q = np.asarray(m.state_costs, dtype=float)
+    if q.size != n_steps:
+        raise ContractError(f"{where}: {q.size} state costs, expected one per time step ({n_steps})")
+    _finite(f"{where}: state_costs", q)
+    if not math.isfinite(m.terminal_cost):
+        raise ContractError(f"{where}: terminal_cost is {m.terminal_cost}")
+    if len(m.measurement_names) != len(m.measurement_values):
+        raise ContractError(
+            f"{where}: {len(m.measurement_names)} measurement names but {len(m.measurement_values)} values"
+        )
+    trajectory = np.asarray(m.trajectory, dtype=float)
+    return RolloutResult(
+        **ids, status="ok", message=m.message, state_costs=q, terminal_cost=float(m.terminal_cost),
+        measurements=dict(zip(m.measurement_names, map(float, m.measurement_values), strict=True)),
+        trajectory=trajectory.reshape(n_steps, -1) if trajectory.size else None,
+    )

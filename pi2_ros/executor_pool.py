@@ -1,0 +1,223 @@
+"""The learner's view of the executors on the ROS graph: a core :class:`~pi2_ros.core.task.Executor`.
+
+``execute(requests)`` spreads a batch over every live executor that runs the task (fewest outstanding
+first), publishes the requests, and spins the node until every request has one valid result. Along the way
+it:
+
+- reissues a roll-out to another executor when its result is FAILED or REFUSED, breaks the contract
+  (NaN costs, wrong sizes, other contract version), takes longer than ``rollout_timeout``, or when its
+  executor stops sending heartbeats (dead);
+- ignores duplicates and results of other runs or of requests no longer pending;
+- keeps going when an executor dies or a new one joins (new ones get work from the next assignment on).
+
+Executors are known from their ExecutorStatus heartbeats; one not heard from for ``heartbeat_timeout``
+seconds is dead. Nothing here knows what a task is: the learner never knows where roll-outs run.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from rclpy.node import Node
+
+from pi2_msgs.msg import ExecutorStatus, RolloutResult
+from pi2_msgs.msg import RolloutRequest as RequestMsg
+from pi2_ros.contract import ContractError, RequestContext, check_version, request_to_msg, result_from_msg
+from pi2_ros.core.task import RolloutRequest
+from pi2_ros.core.task import RolloutResult as CoreResult
+from pi2_ros.topics import REQUESTS, RESULTS, STATUS, STATUS_QOS, WORK_QOS
+
+__all__ = ["ExecutorGone", "RosExecutorPool"]
+
+
+class ExecutorGone(RuntimeError):
+    """No live executor for the task within the wait limit, or a roll-out failed on every attempt."""
+
+
+@dataclass
+class _Peer:
+    executor_id: str
+    tasks: list[str]
+    last_seen: float
+    outstanding: set[int] = field(default_factory=set)
+
+
+@dataclass
+class _Pending:
+    request: RolloutRequest
+    attempt: int = 0
+    executor_id: str = ""
+    sent_at: float = 0.0
+    tried: list[str] = field(default_factory=list)
+    reasons: list[str] = field(default_factory=list)
+
+
+class RosExecutorPool:
+    """Runs batches of roll-outs on the executor nodes in the ROS graph.
+
+    Args:
+        node: the learner's node (its default callback group is spun here).
+        context: task name/parameters and DMP every request carries (attempt and executor_id are set here).
+        rollout_timeout: seconds before a roll-out is reissued to another executor.
+        heartbeat_timeout: seconds without a heartbeat after which an executor counts as dead.
+        executor_wait: seconds to wait for a live executor before giving up (ExecutorGone).
+        max_attempts: attempts per roll-out before the batch fails (ExecutorGone).
+        on_message: called with every request published and every result received (recording hook).
+    """
+
+    def __init__(
+        self,
+        node: Node,
+        context: RequestContext,
+        rollout_timeout: float = 30.0,
+        heartbeat_timeout: float = 3.0,
+        executor_wait: float = 60.0,
+        max_attempts: int = 5,
+        on_message: Callable[[str, Any], None] | None = None,
+    ) -> None:
+        self.node = node
+        self.context = context
+        self.rollout_timeout = rollout_timeout
+        self.heartbeat_timeout = heartbeat_timeout
+        self.executor_wait = executor_wait
+        self.max_attempts = max_attempts
+        self.on_message = on_message
+        self.peers: dict[str, _Peer] = {}
+        self._inbox: list[RolloutResult] = []
+        self._pub = node.create_publisher(RequestMsg, REQUESTS, WORK_QOS)
+        node.create_subscription(RolloutResult, RESULTS, self._inbox.append, WORK_QOS)
+        node.create_subscription(ExecutorStatus, STATUS, self._on_status, STATUS_QOS)
+        self._warned_versions: set[str] = set()
+        self.reissues = 0
+
+    # --- executors ----------------------------------------------------------------------------------
+
+    def _on_status(self, m: ExecutorStatus) -> None:
+        try:
+            check_version(m)
+        except ContractError as exc:
+            if m.executor_id not in self._warned_versions:
+                self._warned_versions.add(m.executor_id)
+                self.node.get_logger().error(f"ignoring executor {m.executor_id!r}: {exc}")
+            return
+        if self.context.task not in m.tasks:
+            return
+        if m.state == ExecutorStatus.STATE_STOPPING:
+            self.peers.pop(m.executor_id, None)
+            return
+        peer = self.peers.get(m.executor_id)
+        if peer is None:
+            self.peers[m.executor_id] = _Peer(m.executor_id, list(m.tasks), time.monotonic())
+            self.node.get_logger().info(f"executor {m.executor_id} joined")
+        else:
+            peer.last_seen = time.monotonic()
+
+    def live(self) -> list[str]:
+        """Ids of the executors heard from within ``heartbeat_timeout``, sorted."""
+        now = time.monotonic()
+        for peer in list(self.peers.values()):
+            if now - peer.last_seen > self.heartbeat_timeout:
+                self.node.get_logger().warning(f"executor {peer.executor_id} is silent: considered dead")
+                del self.peers[peer.executor_id]
+        return sorted(self.peers)
+
+    def wait_for_executors(self, count: int, timeout: float) -> list[str]:
+        """Spin until ``count`` executors are live and subscribed, or ``timeout`` s pass; returns live ids."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if len(self.live()) >= count and self._pub.get_subscription_count() >= count:
+                break
+            self._spin(0.05)
+        return self.live()
+
+    def _spin(self, timeout: float) -> None:
+        import rclpy
+
+        rclpy.spin_once(self.node, timeout_sec=timeout)
+
+    # --- batches ------------------------------------------------------------------------------------
+
+    def _send(self, index: int, pending: _Pending) -> None:
+        deadline = time.monotonic() + self.executor_wait
+        while True:
+            live = self.live()
+            fresh = [e for e in live if e not in pending.tried] or live
+            if fresh:
+                break
+            if time.monotonic() > deadline:
+                raise ExecutorGone(
+                    f"no live executor for task {self.context.task!r} within {self.executor_wait:.0f} s"
+                )
+            self._spin(0.1)
+        target = min(fresh, key=lambda e: (len(self.peers[e].outstanding), e))
+        if pending.executor_id in self.peers:
+            self.peers[pending.executor_id].outstanding.discard(index)
+        pending.executor_id = target
+        pending.tried.append(target)
+        pending.sent_at = time.monotonic()
+        self.peers[target].outstanding.add(index)
+        ctx = RequestContext(**{**self.context.__dict__, "executor_id": target, "attempt": pending.attempt})
+        m = request_to_msg(pending.request, ctx)
+        self._pub.publish(m)
+        if self.on_message is not None:
+            self.on_message("request", m)
+
+    def _retry(self, index: int, pending: _Pending, reason: str) -> None:
+        req = pending.request
+        pending.reasons.append(f"attempt {pending.attempt} on {pending.executor_id}: {reason}")
+        self.node.get_logger().warning(f"roll-out {req.update}/{req.index}: {reason}; reissuing")
+        if pending.attempt + 1 >= self.max_attempts:
+            raise ExecutorGone(
+                f"roll-out {req.update}/{req.index} failed {self.max_attempts} times: "
+                + "; ".join(dict.fromkeys(r.split(": ", 1)[1] for r in pending.reasons))
+            )
+        pending.attempt += 1
+        self.reissues += 1
+        self._send(index, pending)
+
+    def execute(self, requests: list[RolloutRequest]) -> list[CoreResult]:
+        """Run ``requests`` on the executors; one valid result per request, in request order."""
+        keys = {(r.update, r.index): i for i, r in enumerate(requests)}
+        if len(keys) != len(requests):
+            raise ValueError("execute: requests of one batch must have distinct (update, index)")
+        n_steps = self.context.dmp.config.n_steps
+        pending = {i: _Pending(r) for i, r in enumerate(requests)}
+        results: list[CoreResult | None] = [None] * len(requests)
+        for i in sorted(pending):
+            self._send(i, pending[i])
+        while pending:
+            self._spin(0.01)
+            inbox, self._inbox[:] = list(self._inbox), []
+            for m in inbox:
+                if self.on_message is not None:
+                    self.on_message("result", m)
+                if m.run_id != requests[0].run_id:
+                    continue
+                i = keys.get((m.update, m.rollout))
+                if i is None or i not in pending:
+                    continue  # another batch's, or a duplicate of a finished roll-out
+                p = pending[i]
+                try:
+                    result = result_from_msg(m, n_steps)
+                except ContractError as exc:
+                    self._retry(i, p, f"result refused: {exc}")
+                    continue
+                if not result.ok:
+                    if m.executor_id == p.executor_id:
+                        self._retry(i, p, f"{result.status} on {m.executor_id}: {result.message}")
+                    continue
+                results[i] = result
+                if p.executor_id in self.peers:
+                    self.peers[p.executor_id].outstanding.discard(i)
+                del pending[i]
+            now = time.monotonic()
+            live = set(self.live())
+            for i, p in list(pending.items()):
+                if p.executor_id not in live:
+                    self._retry(i, p, f"executor {p.executor_id} died")
+                elif now - p.sent_at > self.rollout_timeout:
+                    self._retry(i, p, f"no result within {self.rollout_timeout:.1f} s")
+        return [r for r in results if r is not None]

@@ -1,0 +1,184 @@
+"""The learner node: runs a PI2 training run over the executors in the ROS graph.
+
+It builds the run (:class:`~pi2_ros.run_config.RunConfig`) from its declared parameters, waits for
+``min_executors`` executors, then runs the core learning loop with a :class:`~pi2_ros.executor_pool.
+RosExecutorPool` as its executor: roll-out requests out, cost streams back, PI2 updates in the core.
+Progress goes to the rclpy log, every update to ``/pi2/policy_updates``; with ``bag`` set every message is
+recorded. The node exits when the run is over (0) or failed (1).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+import uuid
+from typing import Any
+
+from rclpy.node import Node
+
+from pi2_msgs.msg import PolicyUpdate, RunInfo
+from pi2_ros.contract import CONTRACT_VERSION, RequestContext
+from pi2_ros.core.exploration import ExplorationConfig
+from pi2_ros.core.learner import Callback, Learner, LearnerConfig, UpdateInfo
+from pi2_ros.core.updaters import UPDATERS
+from pi2_ros.executor_pool import ExecutorGone, RosExecutorPool
+from pi2_ros.node_main import run_node
+from pi2_ros.parameters import Param, ParameterError, declare_all
+from pi2_ros.run_config import RunConfig, build_learner
+from pi2_ros.topics import LATCHED_QOS, RUN_INFO, UPDATES, WORK_QOS
+from pi2_sim.tasks import TASKS, make_task
+
+PARAMS = [
+    Param("task", "viapoint", "task to learn", choices=tuple(sorted(TASKS))),
+    Param("task_params", "{}", 'task parameters as a JSON object, e.g. {"n_dofs": 10}'),
+    Param("run_id", "", "name of the run; empty: a fresh unique id"),
+    Param("seed", 0, "seed of the run's random generator (numpy PCG64)", low=0, high=2**62),
+    Param("algorithm", "pi2", "updater", choices=tuple(sorted(UPDATERS))),
+    Param("algorithm_params", "{}", "updater keyword parameters as a JSON object"),
+    Param("n_updates", 100, "parameter updates to run", low=0, high=1_000_000),
+    Param("n_rollouts", 10, "roll-outs K of the first update (of every update without reuse)",
+          low=1, high=100_000),
+    Param("n_reuse", 5, "best roll-outs kept for the next update (0: none)", low=0, high=100_000),
+    Param("n_new", 0, "new roll-outs per later update; 0: n_rollouts - n_reuse", low=0, high=100_000),
+    Param("exploration", "most_active", "noise model",
+          choices=("most_active", "gaussian", "gaussian_episodic")),
+    Param("sigma", 1.0, "exploration noise std [theta units]", low=0.0, high=1e12),
+    Param("schedule", "exponential", "noise annealing", choices=("constant", "exponential", "linear")),
+    Param("decay", 0.99, "per-update noise factor of the exponential schedule", low=0.0, high=1.0),
+    Param("floor", 0.0, "lowest noise factor of the annealing schedule", low=0.0, high=1.0),
+    Param("min_executors", 1, "executors to wait for before starting", low=1, high=10_000),
+    Param("executor_wait", 60.0, "seconds to wait for executors before failing", low=0.0, high=86_400.0),
+    Param("rollout_timeout", 30.0, "seconds before a roll-out is reissued to another executor",
+          low=0.01, high=86_400.0),
+    Param("heartbeat_timeout", 3.0, "seconds of executor silence after which it counts as dead",
+          low=0.01, high=3600.0),
+    Param("max_attempts", 5, "attempts per roll-out before the run fails", low=1, high=1000),
+    Param("return_trajectories", False, "ask executors for joint trajectories (recorded with the results)"),
+]
+
+
+def _json_object(name: str, text: str) -> dict[str, Any]:
+    try:
+        value = json.loads(text or "{}")
+    except json.JSONDecodeError as exc:
+        raise ParameterError(f"parameter '{name}' is not JSON: {exc}") from exc
+    if not isinstance(value, dict):
+        raise ParameterError(f"parameter '{name}' must be a JSON object, got {text!r}")
+    return value
+
+
+def run_config_from_parameters(p: dict[str, Any]) -> RunConfig:
+    """The RunConfig the declared parameters describe (raises ParameterError naming a bad one)."""
+    try:
+        learner = LearnerConfig(
+            n_updates=p["n_updates"], n_rollouts=p["n_rollouts"], n_reuse=p["n_reuse"],
+            n_new=p["n_new"] or None, run_id=p["run_id"] or f"run-{uuid.uuid4().hex[:12]}",
+            keep_trajectories=p["return_trajectories"],
+        )
+    except ValueError as exc:
+        raise ParameterError(f"roll-out budget (n_rollouts, n_reuse, n_new, n_updates): {exc}") from exc
+    return RunConfig(
+        task=p["task"], task_params=_json_object("task_params", p["task_params"]),
+        algorithm=p["algorithm"], algorithm_params=_json_object("algorithm_params", p["algorithm_params"]),
+        exploration=ExplorationConfig(kind=p["exploration"], sigma=p["sigma"], schedule=p["schedule"],
+                                      decay=p["decay"], floor=p["floor"], n_updates=p["n_updates"]),
+        learner=learner, seed=p["seed"],
+    )
+
+
+class _Publish(Callback):
+    """Publishes every update on /pi2/policy_updates and logs progress."""
+
+    def __init__(self, node: LearnerNode) -> None:
+        self.node = node
+        self.started = time.monotonic()
+
+    def on_update(self, learner: Learner, info: UpdateInfo) -> None:
+        elapsed = time.monotonic() - self.started
+        d, b = info.theta.shape
+        m = PolicyUpdate(
+            contract_version=CONTRACT_VERSION, run_id=learner.config.run_id, update=info.update,
+            algorithm=learner.updater.name, n_dofs=d, n_bases=b, theta=info.theta.reshape(-1),
+            rollout_costs=info.batch_costs.astype(float),
+            noiseless_cost=float(info.eval_cost) if info.eval_cost is not None else float("nan"),
+            exploration_scale=float(learner.exploration.std(info.update).mean()),
+            rollouts_total=info.n_rollouts, wall_time=elapsed,
+        )
+        if info.eval_result is not None:
+            names = sorted(info.eval_result.measurements)
+            m.measurement_names = names
+            m.measurement_values = [float(info.eval_result.measurements[k]) for k in names]
+        self.node.updates_pub.publish(m)
+        if self.node.on_message is not None:
+            self.node.on_message("update", m)
+        self.node.get_logger().info(
+            f"update {info.update + 1}/{learner.config.n_updates}: noiseless cost {m.noiseless_cost:.6g}, "
+            f"{info.n_rollouts / max(elapsed, 1e-9):.1f} roll-outs/s"
+        )
+
+
+class LearnerNode(Node):
+    """Declares the run's parameters, then :meth:`run` trains and returns the exit code."""
+
+    def __init__(self) -> None:
+        super().__init__("pi2_learner")
+        self.params = declare_all(self, PARAMS)
+        self.config = run_config_from_parameters(self.params)
+        try:
+            self.task = make_task(self.config.task, self.config.task_params)
+        except ValueError as exc:
+            raise ParameterError(f"parameter 'task_params': {exc}") from exc
+        self.on_message = None  # recording hook: (kind, message) for every message sent or received
+        self.updates_pub = self.create_publisher(PolicyUpdate, UPDATES, WORK_QOS)
+        self.run_info_pub = self.create_publisher(RunInfo, RUN_INFO, LATCHED_QOS)
+        dmp = self.task.dmp()
+        context = RequestContext(
+            task=self.config.task, task_params=self.config.task_params, dmp=dmp,
+            start=self.task.start, goal=self.task.goal, return_trajectory=self.params["return_trajectories"],
+        )
+        self.pool = RosExecutorPool(
+            self, context, rollout_timeout=self.params["rollout_timeout"],
+            heartbeat_timeout=self.params["heartbeat_timeout"], executor_wait=self.params["executor_wait"],
+            max_attempts=self.params["max_attempts"], on_message=self._record,
+        )
+        self.learner = build_learner(self.config, self.task, self.pool, callbacks=[_Publish(self)])
+
+    def _record(self, kind: str, m: Any) -> None:
+        if self.on_message is not None:
+            self.on_message(kind, m)
+
+    def run(self) -> int:
+        log = self.get_logger()
+        cfg = self.config
+        self.run_info_pub.publish(RunInfo(
+            contract_version=CONTRACT_VERSION, run_id=cfg.learner.run_id, task=cfg.task,
+            algorithm=cfg.algorithm, seed=cfg.seed, config_yaml=cfg.to_yaml(),
+            stamp=self.get_clock().now().to_msg(),
+        ))
+        wanted = self.params["min_executors"]
+        live = self.pool.wait_for_executors(wanted, self.params["executor_wait"])
+        if len(live) < wanted:
+            log.error(f"only {len(live)} of {wanted} executors for task {cfg.task!r} appeared within "
+                      f"{self.params['executor_wait']:.0f} s; is an executor running in ROS_DOMAIN_ID?")
+            return 1
+        log.info(f"run {cfg.learner.run_id}: task {cfg.task} {cfg.task_params}, {cfg.algorithm}, "
+                 f"{cfg.learner.n_updates} updates, executors {live}")
+        t0 = time.monotonic()
+        try:
+            curve = self.learner.learn()
+        except ExecutorGone as exc:
+            log.error(f"training failed: {exc}")
+            return 1
+        wall = time.monotonic() - t0
+        log.info(
+            f"done: {self.learner.update} updates, {self.learner.n_rollouts} roll-outs in {wall:.1f} s; "
+            f"noiseless cost {curve[0]:.6g} -> {curve[-1]:.6g}; {self.pool.reissues} reissued"
+        )
+        return 0
+
+
+DESCRIPTION = "PI2 learner: publishes DMP parameter samples, collects roll-out costs, applies PI2 updates."
+
+
+def main() -> int:
+    return run_node(LearnerNode, "pi2_ros learner", DESCRIPTION, PARAMS)

@@ -1,0 +1,113 @@
+"""Starting and stopping node processes: each in its own process group, stopped by that group only.
+
+Used by ``pi2 train`` (the project's launcher, since ``ros2 launch`` is not installable from PyPI) and by
+the tests. A process is stopped the way a terminal's Ctrl-C stops a ROS node: SIGINT to its group (rclpy
+turns it into a clean shutdown), then SIGTERM, then SIGKILL if it still does not exit.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+__all__ = ["NodeProcess"]
+
+
+class NodeProcess:
+    """A child process in a new session (its own process group), with its output going to a log file.
+
+    Args:
+        name: a label for messages.
+        argv: the command, e.g. ``["ros2-style-executable", "--ros-args", "-p", "x:=1"]``.
+        log_path: where stdout and stderr go (None: inherit the parent's).
+        env: environment additions.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        argv: Sequence[str],
+        log_path: Path | None = None,
+        env: Mapping[str, str] | None = None,
+    ) -> None:
+        self.name = name
+        self.argv = list(argv)
+        self.log_path = log_path
+        full_env = dict(os.environ)
+        full_env.update(env or {})
+        self._log = open(log_path, "ab") if log_path is not None else None
+        self.popen = subprocess.Popen(
+            self.argv,
+            stdout=self._log,
+            stderr=subprocess.STDOUT if self._log else None,
+            stdin=subprocess.DEVNULL,
+            env=full_env,
+            start_new_session=True,
+        )
+
+    @property
+    def pid(self) -> int:
+        return self.popen.pid
+
+    def alive(self) -> bool:
+        return self.popen.poll() is None
+
+    def signal_group(self, sig: int) -> None:
+        """Send ``sig`` to this process's own group (and nothing else)."""
+        if self.alive():
+            try:
+                os.killpg(self.popen.pid, sig)
+            except ProcessLookupError:
+                pass
+
+    def kill(self) -> None:
+        """SIGKILL the group at once (as a crash would), and reap it."""
+        self.signal_group(signal.SIGKILL)
+        self.wait(5.0)
+
+    def stop(self, timeout: float = 10.0) -> int:
+        """Stop cleanly: SIGINT, then SIGTERM, then SIGKILL, each given ``timeout / 3`` seconds."""
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            if not self.alive():
+                break
+            self.signal_group(sig)
+            try:
+                self.popen.wait(timeout / 3)
+            except subprocess.TimeoutExpired:
+                continue
+        return self.wait(timeout)
+
+    def wait(self, timeout: float | None = None) -> int:
+        """Wait for exit; returns the exit code (negative: killed by that signal)."""
+        code = self.popen.wait(timeout)
+        if self._log is not None:
+            self._log.close()
+            self._log = None
+        return code
+
+    def output(self) -> str:
+        """The log so far (empty if output was not redirected)."""
+        if self.log_path is None or not Path(self.log_path).exists():
+            return ""
+        return Path(self.log_path).read_text(errors="replace")
+
+    def wait_for_output(self, text: str, timeout: float) -> bool:
+        """Poll the log until ``text`` appears, the process exits, or ``timeout`` s pass."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if text in self.output():
+                return True
+            if not self.alive():
+                return text in self.output()
+            time.sleep(0.02)
+        return False
+
+    def __enter__(self) -> NodeProcess:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()

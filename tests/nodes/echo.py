@@ -1,0 +1,43 @@
+"""A separate process that echoes every pi2_msgs message type: /pi2_test/<Type> -> /pi2_test/<Type>/echo.
+
+Run with the venv's python; prints "echo ready" once all publishers and subscriptions exist.
+"""
+
+import sys
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from pi2_msgs import msg
+
+TYPES = ["DmpDefinition", "RolloutRequest", "RolloutResult", "ExecutorStatus", "PolicyUpdate", "RunInfo"]
+QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+
+
+class Echo(Node):
+    def __init__(self) -> None:
+        super().__init__("pi2_test_echo")
+        self._keep = []
+        for name in TYPES:
+            cls = getattr(msg, name)
+            pub = self.create_publisher(cls, f"/pi2_test/{name}/echo", QOS)
+            self._keep.append(self.create_subscription(cls, f"/pi2_test/{name}", pub.publish, QOS))
+
+
+def main() -> None:
+    rclpy.init()
+    node = Echo()
+    print("echo ready", flush=True)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
