@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 # (command words, module, one-line help)
 COMMANDS: list[tuple[tuple[str, ...], str, str]] = [
+    (("train",), "pi2_ros.train", "train a task: start the learner and executor nodes, stop them at the end"),
     (("bench", "viapoint"), "pi2_ros.bench.viapoint", "via-point arm benchmark (the paper's table)"),
     (("bench", "dog"), "pi2_ros.bench.dog", "robot-dog gap-jump benchmark (the paper's Fig. 2)"),
 ]

@@ -12,8 +12,10 @@ from __future__ import annotations
 import json
 import time
 import uuid
+from pathlib import Path
 from typing import Any
 
+import yaml
 from rclpy.node import Node
 
 from pi2_msgs.msg import PolicyUpdate, RunInfo
@@ -25,7 +27,7 @@ from pi2_ros.executor_pool import ExecutorGone, RosExecutorPool
 from pi2_ros.node_main import run_node
 from pi2_ros.parameters import Param, ParameterError, declare_all
 from pi2_ros.run_config import RunConfig, build_learner
-from pi2_ros.topics import LATCHED_QOS, RUN_INFO, UPDATES, WORK_QOS
+from pi2_ros.topics import LATCHED_QOS, REQUESTS, RESULTS, RUN_INFO, UPDATES, WORK_QOS
 from pi2_sim.tasks import TASKS, make_task
 
 PARAMS = [
@@ -54,6 +56,7 @@ PARAMS = [
           low=0.01, high=3600.0),
     Param("max_attempts", 5, "attempts per roll-out before the run fails", low=1, high=1000),
     Param("return_trajectories", False, "ask executors for joint trajectories (recorded with the results)"),
+    Param("bag", "", "record every request, result and update to this new rosbag2 (MCAP) folder; empty: off"),
 ]
 
 
@@ -86,6 +89,22 @@ def run_config_from_parameters(p: dict[str, Any]) -> RunConfig:
     )
 
 
+_KIND_TOPICS = {"request": REQUESTS, "result": RESULTS, "update": UPDATES}
+
+
+def versions_yaml() -> str:
+    """Versions of what computed the run, for the bag's run description."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    found = {"contract": CONTRACT_VERSION}
+    for dist in ("pi2", "numpy", "pybullet", "rclpy", "rosbags", "mcap"):
+        try:
+            found[dist] = version(dist)
+        except PackageNotFoundError:
+            found[dist] = None
+    return yaml.safe_dump(found, sort_keys=True)
+
+
 class _Publish(Callback):
     """Publishes every update on /pi2/policy_updates and logs progress."""
 
@@ -109,8 +128,7 @@ class _Publish(Callback):
             m.measurement_names = names
             m.measurement_values = [float(info.eval_result.measurements[k]) for k in names]
         self.node.updates_pub.publish(m)
-        if self.node.on_message is not None:
-            self.node.on_message("update", m)
+        self.node.on_message("update", m)
         self.node.get_logger().info(
             f"update {info.update + 1}/{learner.config.n_updates}: noiseless cost {m.noiseless_cost:.6g}, "
             f"{info.n_rollouts / max(elapsed, 1e-9):.1f} roll-outs/s"
@@ -128,7 +146,7 @@ class LearnerNode(Node):
             self.task = make_task(self.config.task, self.config.task_params)
         except ValueError as exc:
             raise ParameterError(f"parameter 'task_params': {exc}") from exc
-        self.on_message = None  # recording hook: (kind, message) for every message sent or received
+        self.recorder = None  # opened in run(): a bag folder is created only for a run that starts
         self.updates_pub = self.create_publisher(PolicyUpdate, UPDATES, WORK_QOS)
         self.run_info_pub = self.create_publisher(RunInfo, RUN_INFO, LATCHED_QOS)
         dmp = self.task.dmp()
@@ -139,22 +157,38 @@ class LearnerNode(Node):
         self.pool = RosExecutorPool(
             self, context, rollout_timeout=self.params["rollout_timeout"],
             heartbeat_timeout=self.params["heartbeat_timeout"], executor_wait=self.params["executor_wait"],
-            max_attempts=self.params["max_attempts"], on_message=self._record,
+            max_attempts=self.params["max_attempts"], on_message=self.on_message,
         )
         self.learner = build_learner(self.config, self.task, self.pool, callbacks=[_Publish(self)])
 
-    def _record(self, kind: str, m: Any) -> None:
-        if self.on_message is not None:
-            self.on_message(kind, m)
+    def on_message(self, kind: str, m: Any) -> None:
+        """Recording hook: every request sent, result received and update published passes here."""
+        if self.recorder is not None:
+            self.recorder.record(_KIND_TOPICS[kind], m)
+            if kind != "request":
+                self.recorder.end_trial()  # durable now: a crash loses at most the trial in flight
+
+    def close(self) -> None:
+        if self.recorder is not None:
+            self.recorder.close()
+            self.recorder = None
 
     def run(self) -> int:
         log = self.get_logger()
         cfg = self.config
-        self.run_info_pub.publish(RunInfo(
+        info = RunInfo(
             contract_version=CONTRACT_VERSION, run_id=cfg.learner.run_id, task=cfg.task,
-            algorithm=cfg.algorithm, seed=cfg.seed, config_yaml=cfg.to_yaml(),
+            algorithm=cfg.algorithm, seed=cfg.seed, config_yaml=cfg.to_yaml(), versions_yaml=versions_yaml(),
             stamp=self.get_clock().now().to_msg(),
-        ))
+        )
+        if self.params["bag"]:
+            from pi2_ros.recording.recorder import BagRecorder
+
+            self.recorder = BagRecorder(Path(self.params["bag"]))
+            self.recorder.record(RUN_INFO, info)
+            self.recorder.end_trial()
+            log.info(f"recording to {self.params['bag']}")
+        self.run_info_pub.publish(info)
         wanted = self.params["min_executors"]
         live = self.pool.wait_for_executors(wanted, self.params["executor_wait"])
         if len(live) < wanted:

@@ -10,11 +10,12 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
+import sys
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-__all__ = ["NodeProcess"]
+__all__ = ["NodeProcess", "ros2_run_path"]
 
 
 class NodeProcess:
@@ -111,3 +112,21 @@ class NodeProcess:
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
+
+
+def ros2_run_path(package: str, executable: str) -> Path:
+    """What ``ros2 run package executable`` would run: ``<prefix>/lib/<package>/<executable>`` of the first
+    prefix on AMENT_PREFIX_PATH (default: this interpreter's prefix) whose ament index lists ``package``.
+
+    Raises:
+        FileNotFoundError: the package is not in any prefix's index, or has no such executable.
+    """
+    prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", sys.prefix).split(os.pathsep) if p]
+    for prefix in prefixes:
+        marker = Path(prefix, "share", "ament_index", "resource_index", "packages", package)
+        if marker.is_file():
+            exe = Path(prefix, "lib", package, executable)
+            if exe.is_file() and os.access(exe, os.X_OK):
+                return exe
+            raise FileNotFoundError(f"package {package!r} (in {prefix}) has no executable {executable!r}")
+    raise FileNotFoundError(f"package {package!r} not found on AMENT_PREFIX_PATH={os.pathsep.join(prefixes)}")

@@ -1,0 +1,118 @@
+"""``pi2 train``: the project's launcher (``ros2 launch`` is not installable from PyPI).
+
+Starts N executor processes and one learner process through the same ``ros2 run`` entry points a user
+would start by hand (resolved on the ament prefix), passes the learner's progress through, and stops every
+process it started, by its own process group, when the learner ends or on Ctrl-C. Exits with the
+learner's exit code (non-zero if training failed). ``pi2_ros/launch/train.launch.py`` starts the same for
+users with a full ROS 2 install.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+EXECUTORS = {"viapoint": ("pi2_sim", "arm_sim"), "dog": ("pi2_sim", "dog_sim")}
+CONFIG_DIR = Path(__file__).resolve().parent / "config"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--task", choices=sorted(EXECUTORS), default="viapoint", help="task to learn")
+    parser.add_argument("--dofs", type=int, help="via-point arm: number of links (2, 10, 50, ...)")
+    parser.add_argument("--executors", type=int, default=1, help="executor processes to start (default 1)")
+    parser.add_argument("--updates", type=int, help="parameter updates (default: the task's params file)")
+    parser.add_argument("--seed", type=int, help="random seed of the run")
+    parser.add_argument("--algo", help="updater name (default pi2)")
+    parser.add_argument("--sigma", type=float, help="exploration noise std")
+    parser.add_argument("--run-id", help="name of the run (default: a fresh id)")
+    parser.add_argument("--params-file", type=Path, help="learner parameters YAML (default: the task's)")
+    parser.add_argument("--bag", type=Path, help="record the run to this rosbag2 folder")
+    parser.add_argument("--log-dir", type=Path, help="where the executors' logs go (default: a temp dir)")
+
+
+def learner_parameters(args: argparse.Namespace) -> dict[str, Any]:
+    """The learner's ROS parameters: the task's params file, then the command line's overrides."""
+    path = args.params_file or CONFIG_DIR / f"{args.task}.yaml"
+    try:
+        doc = yaml.safe_load(Path(path).read_text()) or {}
+        params = dict(doc["pi2_learner"]["ros__parameters"])
+    except (OSError, KeyError, TypeError, yaml.YAMLError) as exc:
+        raise SystemExit(f"pi2 train: cannot read learner parameters from {path}: {exc}") from exc
+    params["task"] = args.task
+    task_params = json.loads(params.get("task_params", "{}") or "{}")
+    if args.dofs is not None:
+        if args.task != "viapoint":
+            raise SystemExit("pi2 train: --dofs applies to the via-point task only")
+        task_params["n_dofs"] = args.dofs
+    params["task_params"] = json.dumps(task_params, sort_keys=True)
+    for flag, name in (("updates", "n_updates"), ("seed", "seed"), ("algo", "algorithm"),
+                       ("sigma", "sigma"), ("run_id", "run_id")):
+        value = getattr(args, flag)
+        if value is not None:
+            params[name] = value
+    params["min_executors"] = max(1, args.executors)
+    if args.bag is not None:
+        params["bag"] = str(args.bag)
+    return params
+
+
+def run(args: argparse.Namespace) -> int:
+    from pi2_ros.processes import NodeProcess, ros2_run_path
+
+    if args.executors < 1:
+        raise SystemExit("pi2 train: --executors must be >= 1")
+    params = learner_parameters(args)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    log_dir = args.log_dir or Path(tempfile.mkdtemp(prefix="pi2-train-"))
+    log_dir.mkdir(parents=True, exist_ok=True)
+    params_file = log_dir / "learner_params.yaml"
+    params_file.write_text(yaml.safe_dump({"pi2_learner": {"ros__parameters": params}}, sort_keys=False))
+    package, exe = EXECUTORS[args.task]
+    started: list[NodeProcess] = []
+    interrupted = False
+
+    def _interrupt(signum: int, frame: object) -> None:
+        nonlocal interrupted
+        interrupted = True
+
+    previous = signal.signal(signal.SIGINT, _interrupt)
+    previous_term = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        for i in range(args.executors):
+            executor_id = f"{exe}_{i}_{os.getpid()}"
+            argv = [str(ros2_run_path(package, exe)), "--ros-args", "-p", f"executor_id:={executor_id}"]
+            started.append(NodeProcess(f"{exe}_{i}", argv, log_path=log_dir / f"{exe}_{i}.log"))
+        print(f"pi2 train: {args.executors} x {package}/{exe}, logs in {log_dir}", flush=True)
+        argv = [str(ros2_run_path("pi2_ros", "learner")), "--ros-args", "--params-file", str(params_file)]
+        learner = NodeProcess("learner", argv)
+        started.append(learner)
+        warned = False
+        while learner.alive() and not interrupted:
+            if not warned and not any(p.alive() for p in started[:-1]):
+                warned = True
+                print(f"pi2 train: every executor exited; see {log_dir}", file=sys.stderr)
+            time.sleep(0.1)
+        if interrupted:
+            print("pi2 train: interrupted, stopping", file=sys.stderr)
+            learner.stop()
+            return 130
+        code = learner.wait()
+        if code != 0:
+            print(f"pi2 train: training failed (learner exit code {code}); logs in {log_dir}",
+                  file=sys.stderr)
+        return code
+    finally:
+        for p in reversed(started):
+            p.stop()
+        signal.signal(signal.SIGINT, previous)
+        signal.signal(signal.SIGTERM, previous_term)
