@@ -1,0 +1,118 @@
+"""A recorded training run, read from its bag: configuration, learning curve, roll-out traffic.
+
+:func:`load_run` reads a validated bag (:func:`~pi2_ros.recording.reader.open_bag`) once and keeps what the
+tools need: the RunInfo and the :class:`~pi2_ros.run_config.RunConfig` it carries, the PolicyUpdates in
+order, and the accepted result of every roll-out with the request it answered (:meth:`RecordedRun.accepted`
+applies the learner's own acceptance rule, so the results are the ones the learning used).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from pi2_ros.recording.reader import Bag, BagError, open_bag
+
+__all__ = ["RecordedRun", "load_run"]
+
+REQUESTS = "/pi2/rollout_requests"
+RESULTS = "/pi2/rollout_results"
+UPDATES = "/pi2/policy_updates"
+
+
+@dataclass
+class RecordedRun:
+    """What one bag holds about its run.
+
+    Attributes:
+        path: the bag folder; topics: topic -> TopicSummary; duration_s, custom_data: from the bag.
+        run_info: the RunInfo message; config: the RunConfig it describes; versions: its versions_yaml.
+        updates: PolicyUpdate messages in recorded order.
+        requests: RolloutRequest messages in recorded order; results: RolloutResult messages in order.
+    """
+
+    path: Path
+    topics: dict[str, Any]
+    duration_s: float
+    custom_data: dict[str, str]
+    run_info: Any
+    config: Any
+    versions: dict[str, Any]
+    updates: list[Any] = field(default_factory=list)
+    requests: list[Any] = field(default_factory=list)
+    results: list[Any] = field(default_factory=list)
+
+    @property
+    def final_cost(self) -> float:
+        return float(self.updates[-1].noiseless_cost) if self.updates else math.nan
+
+    def curve(self) -> list[tuple[int, float]]:
+        """(update index + 1, noiseless cost after it) per recorded update."""
+        return [(int(u.update) + 1, float(u.noiseless_cost)) for u in self.updates]
+
+    def accepted(self) -> dict[tuple[int, int], tuple[Any, Any]]:
+        """(update, rollout) -> (request, result) the learner used, in the order they were accepted.
+
+        The learner's pool takes, for each roll-out of its run, the first OK result that passes the
+        contract checks; results of other runs, duplicates and failed/refused ones are passed over. The
+        request is the recorded one with the same (update, rollout, attempt).
+        """
+        from pi2_ros.contract import ContractError, result_from_msg
+
+        run_id = self.run_info.run_id
+        sent: dict[tuple[int, int, int], Any] = {}
+        for r in self.requests:
+            if r.run_id == run_id:
+                sent[(int(r.update), int(r.rollout), int(r.attempt))] = r
+        n_steps = None
+        out: dict[tuple[int, int], tuple[Any, Any]] = {}
+        for m in self.results:
+            key = (int(m.update), int(m.rollout))
+            if m.run_id != run_id or key in out or m.status != m.STATUS_OK:
+                continue
+            request = sent.get((*key, int(m.attempt)))
+            if request is None:
+                continue
+            if n_steps is None:
+                n_steps = round(request.dmp.duration / request.dmp.dt) + 1
+            try:
+                result_from_msg(m, n_steps)
+            except ContractError:
+                continue
+            out[key] = (request, m)
+        return out
+
+
+def load_run(path: Path | str, topics: tuple[str, ...] = (REQUESTS, RESULTS, UPDATES)) -> RecordedRun:
+    """Read the run recorded in the bag at ``path`` (only the messages of ``topics``).
+
+    Raises:
+        BagError: the bag cannot be read, or its RunInfo's configuration is not a valid RunConfig.
+    """
+    from pi2_ros.run_config import RunConfig
+
+    with open_bag(path) as bag:
+        info = bag.run_info
+        try:
+            config = RunConfig.from_yaml(info.config_yaml)
+        except (ValueError, TypeError, yaml.YAMLError) as exc:
+            raise BagError(f"{bag.path}: RunInfo.config_yaml is not a run configuration: {exc}") from exc
+        try:
+            versions = yaml.safe_load(info.versions_yaml or "") or {}
+        except yaml.YAMLError:
+            versions = {"unparsed": info.versions_yaml}
+        run = RecordedRun(bag.path, dict(bag.topics), bag.duration_s, dict(bag.custom_data), info, config,
+                          versions)
+        _collect(bag, run, topics)
+    return run
+
+
+def _collect(bag: Bag, run: RecordedRun, topics: tuple[str, ...]) -> None:
+    lists = {REQUESTS: run.requests, RESULTS: run.results, UPDATES: run.updates}
+    wanted = [t for t in topics if t in bag.topics]
+    for topic, _, message in bag.messages(wanted):
+        lists[topic].append(message)
