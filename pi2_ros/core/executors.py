@@ -1,0 +1,103 @@
+"""In-process roll-out executors: serial, and a process pool.
+
+Both return results in request order.  Determinism: a roll-out's outcome depends only on its request
+(theta, eps, seed -- the learner draws the seed from its own generator) and on the task, never on which
+worker ran it, so results do not depend on the number of workers.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+from collections.abc import Callable
+from typing import Any
+
+from pi2_ros.core.task import RolloutRequest, RolloutResult, Task, run_rollout
+
+__all__ = ["PoolExecutor", "SerialExecutor"]
+
+
+class SerialExecutor:
+    """Runs roll-outs one after the other in this process.
+
+    Args:
+        task: a task implementing :meth:`Task.simulate`.
+        keep_trajectory: attach each roll-out's joint trajectory to its result.
+    """
+
+    def __init__(self, task: Task, keep_trajectory: bool = False) -> None:
+        self.task = task
+        self.keep_trajectory = keep_trajectory
+
+    def execute(self, requests: list[RolloutRequest]) -> list[RolloutResult]:
+        return [run_rollout(self.task, r, self.keep_trajectory) for r in requests]
+
+    def close(self) -> None:
+        """Nothing to release; present so executors can be used interchangeably."""
+
+    def __enter__(self) -> SerialExecutor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+_WORKER_TASK: Task | None = None
+
+
+def _init_worker(task_factory: Callable[[], Task]) -> None:
+    # One task per worker process: simulators (pybullet) are expensive to create and not picklable.
+    global _WORKER_TASK
+    _WORKER_TASK = task_factory()
+
+
+def _run_in_worker(args: tuple[RolloutRequest, bool]) -> RolloutResult:
+    request, keep = args
+    assert _WORKER_TASK is not None, "worker task not initialised"
+    return run_rollout(_WORKER_TASK, request, keep)
+
+
+class PoolExecutor:
+    """Spreads a batch of roll-outs over ``n_workers`` processes, each holding its own task.
+
+    Args:
+        task_factory: picklable callable (module-level function, class, or functools.partial) that builds
+            the task inside each worker.
+        n_workers: number of processes (>= 1).
+        keep_trajectory: attach trajectories to results.
+        start_method: multiprocessing start method; "spawn" (default) is safe with simulators that keep
+            threads or GPU/GL contexts, "fork" starts faster on Linux.
+
+    Use as a context manager or call :meth:`close`.
+    """
+
+    def __init__(
+        self,
+        task_factory: Callable[[], Task],
+        n_workers: int = 2,
+        keep_trajectory: bool = False,
+        start_method: str = "spawn",
+    ) -> None:
+        if int(n_workers) != n_workers or n_workers < 1:
+            raise ValueError(f"PoolExecutor.n_workers must be a positive integer, got {n_workers!r}")
+        self.n_workers = int(n_workers)
+        self.keep_trajectory = keep_trajectory
+        ctx = mp.get_context(start_method)
+        self._pool: Any = ctx.Pool(self.n_workers, initializer=_init_worker, initargs=(task_factory,))
+
+    def execute(self, requests: list[RolloutRequest]) -> list[RolloutResult]:
+        if self._pool is None:
+            raise RuntimeError("PoolExecutor is closed")
+        # chunksize 1: roll-outs can take very different times (a falling robot ends early).
+        return self._pool.map(_run_in_worker, [(r, self.keep_trajectory) for r in requests], chunksize=1)
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.close()
+            self._pool.join()
+            self._pool = None
+
+    def __enter__(self) -> PoolExecutor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

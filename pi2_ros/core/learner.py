@@ -1,0 +1,444 @@
+"""The learning loop: sample -> execute -> update -> noiseless evaluation, with roll-out reuse and callbacks.
+
+One update (index u, parameters theta_u):
+
+1. noise for the new roll-outs: the updater's ``propose`` hook, else the exploration model (annealed by u);
+2. the executor runs them (any :class:`~pi2_ros.core.task.Executor`: serial, process pool, ROS nodes);
+3. the batch = new roll-outs + the roll-outs kept from earlier updates; the updater computes theta_{u+1};
+4. reuse: every roll-out of the batch executed the per-step parameters theta_u + eps_t.  Relative to the new
+   parameters that is eps'_t = theta_u + eps_t - theta_{u+1}; its state costs q_t and phi_N are unchanged (the
+   executed movement is the same) while its control cost 0.5 (theta + M eps')^T R (theta + M eps') is
+   recomputed.  The ``n_reuse`` roll-outs with the lowest recomputed total cost are kept for the next update;
+5. one noiseless roll-out with theta_{u+1} gives the learning-curve cost (Table I step 6):
+   R = phi_N + sum_i q_i + sum_i 0.5 theta^T R theta over all N samples.
+
+"Importance sampling" (the paper's phrase for the reuse) means here exactly step 4: reused roll-outs re-enter
+the update with their noise re-expressed relative to the current theta and their costs recomputed with the
+current theta; their importance weight is 1 -- no likelihood ratio p_new(tau) / p_old(tau) is applied, as
+in the public implementations (usc-clmc ROS1 PI2, STOMP).  Keeping only the best roll-outs biases the batch
+towards low cost, which is the intent.
+
+Callbacks (Stable-Baselines3 style) observe the loop without touching it: ``on_start``, ``on_rollouts``
+(after every executed batch, including evaluations), ``on_update`` (return False to stop), ``on_end``.
+
+The loop is resumable: :meth:`Learner.state` returns a :class:`LearnerState` (theta, update index, reuse
+buffer, generator state, updater/exploration state, curve) that :meth:`LearnerState.to_dict` makes JSON-able;
+a learner built with ``state=`` continues bit-identically to an uninterrupted run.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pi2_ros.core.exploration import Exploration
+from pi2_ros.core.pi2 import control_costs, projected_noise, validate_costs
+from pi2_ros.core.task import Executor, RolloutRequest, RolloutResult, Task
+from pi2_ros.core.updaters import RolloutBatch, Updater, UpdateResult
+
+__all__ = [
+    "Callback",
+    "Learner",
+    "LearnerConfig",
+    "LearnerState",
+    "UpdateInfo",
+    "rollout_total_costs",
+]
+
+
+@dataclass
+class LearnerConfig:
+    """Roll-out budget of the loop.
+
+    Attributes:
+        n_updates: updates run by :meth:`Learner.learn`.
+        n_rollouts: roll-outs of the first update (and of every update when n_reuse == 0).
+        n_reuse: best roll-outs carried to the next update (0 = no reuse).
+        n_new: new roll-outs per later update; default n_rollouts - n_reuse (paper: 10, then 5 + 5).
+        evaluate: run the noiseless roll-out after every update (and one before the first).
+        run_id: written into every request.
+        keep_trajectories: ask executors to return trajectories (kept on the results passed to callbacks).
+    """
+
+    n_updates: int = 100
+    n_rollouts: int = 10
+    n_reuse: int = 5
+    n_new: int | None = None
+    evaluate: bool = True
+    run_id: str = "run"
+    keep_trajectories: bool = False
+
+    def __post_init__(self) -> None:
+        if self.n_rollouts < 1:
+            raise ValueError(f"LearnerConfig.n_rollouts must be >= 1, got {self.n_rollouts}")
+        if self.n_reuse < 0 or self.n_reuse > self.n_rollouts:
+            raise ValueError(f"LearnerConfig.n_reuse must be in [0, n_rollouts], got {self.n_reuse}")
+        if self.new_per_update < 1:
+            raise ValueError(f"LearnerConfig.n_new must be >= 1, got {self.new_per_update}")
+        if self.n_updates < 0:
+            raise ValueError(f"LearnerConfig.n_updates must be >= 0, got {self.n_updates}")
+
+    @property
+    def new_per_update(self) -> int:
+        return self.n_rollouts - self.n_reuse if self.n_new is None else int(self.n_new)
+
+
+@dataclass
+class UpdateInfo:
+    """What one update did (passed to ``on_update``).
+
+    Attributes:
+        update: index u of the update (theta_u -> theta_{u+1}); theta_old / theta: theta_u, theta_{u+1}.
+        eval_cost: noiseless cost with theta_{u+1} (None if evaluation is off); eval_result: its result.
+        batch_costs: (K,) total cost of each roll-out of the batch with theta_u; reused: (K,) bool.
+        n_rollouts: roll-outs executed so far (evaluations not counted); n_failed: failed in this update.
+        update_time_s: wall time of the updater call; updater_info: its diagnostics.
+    """
+
+    update: int
+    theta_old: np.ndarray
+    theta: np.ndarray
+    eval_cost: float | None
+    eval_result: RolloutResult | None
+    batch_costs: np.ndarray
+    reused: np.ndarray
+    n_rollouts: int
+    n_failed: int
+    update_time_s: float
+    updater_info: dict[str, Any] = field(default_factory=dict)
+
+
+class Callback:
+    """Base class of loop observers; override what you need."""
+
+    def on_start(self, learner: Learner) -> None:
+        """Before the first update of :meth:`Learner.learn` (after the initial evaluation)."""
+
+    def on_rollouts(
+        self, learner: Learner, requests: list[RolloutRequest], results: list[RolloutResult]
+    ) -> None:
+        """After every executed batch (exploration roll-outs or an evaluation)."""
+
+    def on_update(self, learner: Learner, info: UpdateInfo) -> bool | None:
+        """After every update; returning False stops :meth:`Learner.learn`."""
+        return None
+
+    def on_end(self, learner: Learner) -> None:
+        """When :meth:`Learner.learn` returns."""
+
+
+@dataclass
+class LearnerState:
+    """Everything needed to resume a run.  Arrays are numpy here, lists in :meth:`to_dict`.
+
+    Attributes:
+        theta: (D, B); update: updates done; n_rollouts: roll-outs executed so far.
+        reuse_eps: (R, N, D, B) kept roll-outs' noise relative to theta; reuse_state_costs: (R, N);
+            reuse_terminal_costs: (R,).
+        rng_state: ``Generator.bit_generator.state``; updater_state / exploration_state: their state dicts.
+        curve: noiseless costs, curve[0] before the first update, curve[u] after update u.
+        curve_rollouts: roll-outs executed when each curve entry was measured.
+    """
+
+    theta: np.ndarray
+    update: int
+    n_rollouts: int
+    reuse_eps: np.ndarray
+    reuse_state_costs: np.ndarray
+    reuse_terminal_costs: np.ndarray
+    rng_state: dict[str, Any]
+    updater_state: dict[str, Any] = field(default_factory=dict)
+    exploration_state: dict[str, Any] = field(default_factory=dict)
+    curve: list[float] = field(default_factory=list)
+    curve_rollouts: list[int] = field(default_factory=list)
+
+    _ARRAYS = ("theta", "reuse_eps", "reuse_state_costs", "reuse_terminal_costs")
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable form (floats round-trip exactly through JSON's repr)."""
+        out: dict[str, Any] = {}
+        for name in self.__dataclass_fields__:
+            value = getattr(self, name)
+            if name in self._ARRAYS:
+                value = {"shape": list(np.shape(value)), "data": np.asarray(value, float).ravel().tolist()}
+            out[name] = value
+        out["rng_state"] = _jsonable(self.rng_state)
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> LearnerState:
+        """Inverse of :meth:`to_dict`."""
+        kwargs = dict(data)
+        for name in cls._ARRAYS:
+            arr = kwargs[name]
+            kwargs[name] = np.asarray(arr["data"], dtype=float).reshape(arr["shape"])
+        kwargs["update"] = int(kwargs["update"])
+        kwargs["n_rollouts"] = int(kwargs["n_rollouts"])
+        return cls(**kwargs)
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj
+
+
+def rollout_total_costs(
+    theta: np.ndarray,
+    eps: np.ndarray,
+    state_costs: np.ndarray,
+    terminal_costs: np.ndarray,
+    basis: np.ndarray,
+    control_weights: np.ndarray,
+) -> np.ndarray:
+    """Total cost phi_N + sum_t q_t + sum_t 0.5 (theta + M eps_t)^T R (theta + M eps_t) per roll-out, (K,)."""
+    q, phi = validate_costs(state_costs, terminal_costs)
+    m_eps, _ = projected_noise(eps, basis, control_weights)
+    return phi + q.sum(axis=1) + control_costs(theta, m_eps, control_weights).sum(axis=1)
+
+
+class Learner:
+    """PI2-style episodic learning loop over any task, executor and updater.
+
+    Args:
+        task: supplies the DMP config, initial theta, basis g_t, activations and R.
+        executor: runs batches of :class:`RolloutRequest`.
+        updater: the update rule (see :mod:`pi2_ros.core.updaters`).
+        exploration: noise model (used unless the updater's ``propose`` returns noise).
+        config: roll-out budget.
+        rng: the only source of randomness (noise and per-roll-out task seeds); an int seeds a PCG64.
+        callbacks: observers.
+        state: resume from this state instead of the task's initial theta.
+    """
+
+    def __init__(
+        self,
+        task: Task,
+        executor: Executor,
+        updater: Updater,
+        exploration: Exploration,
+        config: LearnerConfig | None = None,
+        rng: np.random.Generator | int = 0,
+        callbacks: Sequence[Callback] = (),
+        state: LearnerState | None = None,
+    ) -> None:
+        self.task = task
+        self.executor = executor
+        self.updater = updater
+        self.exploration = exploration
+        self.config = config or LearnerConfig()
+        self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        self.callbacks = list(callbacks)
+        cfg = task.dmp_config
+        self._shape = (cfg.n_steps, cfg.n_dofs, cfg.n_bases)
+        self.basis = task.basis_vectors()
+        self.activations = task.activations()
+        self.control_weights = np.asarray(task.control_weights(), dtype=float)
+        n, d, b = self._shape
+        if state is None:
+            self.theta = np.array(task.initial_theta(), dtype=float)
+            if self.theta.shape != (d, b):
+                raise ValueError(f"task.initial_theta() must be ({d}, {b}), got {self.theta.shape}")
+            self.update = 0
+            self.n_rollouts = 0
+            self._reuse_eps = np.zeros((0, n, d, b))
+            self._reuse_q = np.zeros((0, n))
+            self._reuse_phi = np.zeros(0)
+            self.curve: list[float] = []
+            self.curve_rollouts: list[int] = []
+        else:
+            self.load_state(state)
+
+    # --- state ----------------------------------------------------------------------------------------
+
+    def state(self) -> LearnerState:
+        """Snapshot for resuming (copies)."""
+        return LearnerState(
+            theta=self.theta.copy(),
+            update=self.update,
+            n_rollouts=self.n_rollouts,
+            reuse_eps=self._reuse_eps.copy(),
+            reuse_state_costs=self._reuse_q.copy(),
+            reuse_terminal_costs=self._reuse_phi.copy(),
+            rng_state=_jsonable(self.rng.bit_generator.state),
+            updater_state=self.updater.state_dict(),
+            exploration_state=self.exploration.state_dict(),
+            curve=list(self.curve),
+            curve_rollouts=list(self.curve_rollouts),
+        )
+
+    def load_state(self, state: LearnerState) -> None:
+        """Restore a snapshot taken by :meth:`state` (possibly after a JSON round trip)."""
+        n, d, b = self._shape
+        theta = np.array(state.theta, dtype=float)
+        if theta.shape != (d, b):
+            raise ValueError(f"LearnerState.theta must be ({d}, {b}), got {theta.shape}")
+        r_eps = np.array(state.reuse_eps, dtype=float).reshape(-1, n, d, b)
+        r_q = np.array(state.reuse_state_costs, dtype=float).reshape(-1, n)
+        r_phi = np.array(state.reuse_terminal_costs, dtype=float).reshape(-1)
+        if not (len(r_eps) == len(r_q) == len(r_phi)):
+            raise ValueError("LearnerState: reuse buffer arrays disagree in length")
+        rng_state = dict(state.rng_state)
+        if rng_state.get("bit_generator") != type(self.rng.bit_generator).__name__:
+            raise ValueError(
+                f"LearnerState.rng_state is for {rng_state.get('bit_generator')!r}, the learner's generator"
+                f" is {type(self.rng.bit_generator).__name__}"
+            )
+        self.rng.bit_generator.state = rng_state
+        self.theta = theta
+        self.update = int(state.update)
+        self.n_rollouts = int(state.n_rollouts)
+        self._reuse_eps, self._reuse_q, self._reuse_phi = r_eps, r_q, r_phi
+        self.updater.load_state_dict(state.updater_state)
+        self.exploration.load_state_dict(state.exploration_state)
+        self.curve = [float(c) for c in state.curve]
+        self.curve_rollouts = [int(c) for c in state.curve_rollouts]
+
+    # --- loop -----------------------------------------------------------------------------------------
+
+    def _execute(self, requests: list[RolloutRequest]) -> list[RolloutResult]:
+        results = list(self.executor.execute(requests))
+        if len(results) != len(requests):
+            raise RuntimeError(f"executor returned {len(results)} results for {len(requests)} requests")
+        for req, res in zip(requests, results, strict=True):
+            if (res.update, res.index) != (req.update, req.index):
+                raise RuntimeError(
+                    f"executor returned result ({res.update}, {res.index}) for request"
+                    f" ({req.update}, {req.index})"
+                )
+        for cb in self.callbacks:
+            cb.on_rollouts(self, requests, results)
+        return results
+
+    def evaluate(self) -> tuple[float, RolloutResult]:
+        """Noiseless roll-out with the current theta; returns (cost R of Table I step 6, result)."""
+        n = self._shape[0]
+        req = RolloutRequest(
+            run_id=self.config.run_id,
+            update=self.update,
+            index=-1,
+            theta=self.theta.copy(),
+            eps=np.zeros(self._shape),
+            seed=int(self.rng.integers(0, 2**63 - 1)),
+            evaluation=True,
+        )
+        (res,) = self._execute([req])
+        if not res.ok:
+            raise RuntimeError(f"evaluation roll-out after update {self.update} failed: {res.message}")
+        q = np.asarray(res.state_costs, dtype=float).reshape(1, -1)
+        if q.shape[1] != n:
+            raise ValueError(f"evaluation roll-out returned {q.shape[1]} state costs, expected {n}")
+        cost = rollout_total_costs(
+            self.theta, req.eps[None], q, np.array([res.terminal_cost]), self.basis, self.control_weights
+        )[0]
+        return float(cost), res
+
+    def step(self) -> UpdateInfo:
+        """Run one update; returns what happened."""
+        cfg = self.config
+        n, d, b = self._shape
+        u = self.update
+        n_new = cfg.n_rollouts if len(self._reuse_eps) == 0 else cfg.new_per_update
+        eps_new = self.updater.propose(self.theta, self.rng, n_new, u)
+        if eps_new is None:
+            eps_new = self.exploration.sample(self.rng, n_new, u)
+        eps_new = np.asarray(eps_new, dtype=float)
+        if eps_new.shape != (n_new, n, d, b):
+            raise ValueError(f"exploration noise must be {(n_new, n, d, b)}, got {eps_new.shape}")
+        seeds = self.rng.integers(0, 2**63 - 1, size=n_new)
+        requests = [
+            RolloutRequest(cfg.run_id, u, k, self.theta.copy(), eps_new[k], seed=int(seeds[k]))
+            for k in range(n_new)
+        ]
+        results = self._execute(requests)
+        self.n_rollouts += n_new
+        ok = [k for k, r in enumerate(results) if r.ok]
+        for k in ok:
+            if np.asarray(results[k].state_costs).shape != (n,):
+                raise ValueError(
+                    f"roll-out {k} of update {u} returned {np.shape(results[k].state_costs)} state costs,"
+                    f" expected ({n},)"
+                )
+        eps = np.concatenate([eps_new[ok], self._reuse_eps])
+        q = np.concatenate([np.array([results[k].state_costs for k in ok]).reshape(-1, n), self._reuse_q])
+        phi = np.concatenate([np.array([results[k].terminal_cost for k in ok], dtype=float), self._reuse_phi])
+        reused = np.concatenate([np.zeros(len(ok), bool), np.ones(len(self._reuse_eps), bool)])
+        if len(eps) == 0:
+            raise RuntimeError(f"update {u}: every roll-out failed: {results[0].message}")
+        batch = RolloutBatch(
+            theta=self.theta.copy(),
+            eps=eps,
+            state_costs=q,
+            terminal_costs=phi,
+            basis=self.basis,
+            activations=self.activations,
+            control_weights=self.control_weights,
+            update=u,
+            reused=reused,
+        )
+        batch_costs = rollout_total_costs(self.theta, eps, q, phi, self.basis, self.control_weights)
+        t0 = time.perf_counter()
+        result: UpdateResult = self.updater.update(batch)
+        update_time = time.perf_counter() - t0
+        self.updater.tell(batch, result)
+        theta_old, theta_new = self.theta, np.asarray(result.theta, dtype=float)
+        if theta_new.shape != (d, b) or not np.all(np.isfinite(theta_new)):
+            raise RuntimeError(f"updater {self.updater.name!r} returned invalid theta at update {u}")
+
+        if cfg.n_reuse > 0:
+            # Same executed parameters theta_old + eps, re-expressed relative to theta_new (module docstring).
+            eps_rel = eps + (theta_old - theta_new)[None, None]
+            new_costs = rollout_total_costs(theta_new, eps_rel, q, phi, self.basis, self.control_weights)
+            keep = np.argsort(new_costs, kind="stable")[: cfg.n_reuse]
+            self._reuse_eps, self._reuse_q, self._reuse_phi = eps_rel[keep], q[keep], phi[keep]
+        self.theta = theta_new
+        self.update = u + 1
+
+        eval_cost, eval_res = (None, None)
+        if cfg.evaluate:
+            eval_cost, eval_res = self.evaluate()
+            self.curve.append(eval_cost)
+            self.curve_rollouts.append(self.n_rollouts)
+        return UpdateInfo(
+            update=u,
+            theta_old=theta_old,
+            theta=theta_new.copy(),
+            eval_cost=eval_cost,
+            eval_result=eval_res,
+            batch_costs=batch_costs,
+            reused=reused,
+            n_rollouts=self.n_rollouts,
+            n_failed=len(results) - len(ok),
+            update_time_s=update_time,
+            updater_info=result.info,
+        )
+
+    def learn(self, n_updates: int | None = None) -> list[float]:
+        """Run ``n_updates`` (default config.n_updates) updates; returns the learning curve (noiseless costs,
+        the first entry before any update when the run starts fresh)."""
+        n_updates = self.config.n_updates if n_updates is None else n_updates
+        if self.config.evaluate and not self.curve:
+            cost, _ = self.evaluate()
+            self.curve.append(cost)
+            self.curve_rollouts.append(self.n_rollouts)
+        for cb in self.callbacks:
+            cb.on_start(self)
+        for _ in range(n_updates):
+            info = self.step()
+            stop = False
+            for cb in self.callbacks:
+                if cb.on_update(self, info) is False:
+                    stop = True
+            if stop:
+                break
+        for cb in self.callbacks:
+            cb.on_end(self)
+        return list(self.curve)

@@ -1,0 +1,200 @@
+"""The PI2 parameter update of Theodorou, Buchli & Schaal (ICRA 2010), Table I, vectorised.
+
+Shapes: K roll-outs, N time samples, D DOFs, B basis functions per DOF.  Each DOF is its own 1-D policy of
+Table I (its own g_t, M_t, theta); the DOFs share the roll-outs' cost-to-go S, which couples them.
+
+Step by step (Table I):
+
+2.1  M_t = R^-1 g_t g_t^T / (g_t^T R^-1 g_t): rank-1 projection onto g_t in the R metric.  Where
+     g_t^T R^-1 g_t ~ 0 (g - y0 = 0, or the phase has died out) the parameters have no effect on the
+     dynamics at t, M_t is undefined and that (t, DOF) is left out of steps 3-4 (M_t eps_t := 0, weight 0).
+2.2  S(tau_i,k) = phi_N,k + sum_{j>=i} q_j,k
+                  + 1/2 sum_{j>=i+1} (theta + M_j eps_j,k)^T R (theta + M_j eps_j,k)
+2.3  P(tau_i,k) = exp(-c (S - min_k S) / (max_k S - min_k S)) / sum_k(...), c = 10 (eq. 22).  Where
+     max == min (all roll-outs equally good from t_i on) P = 1/K.
+3.1  delta theta_i = sum_k P(tau_i,k) M_i,k eps_i,k
+4    delta theta^m = sum_i (N - i) w^m_i delta theta^m_i / sum_i (N - i) w^m_i,
+     w^m_i the activation of basis m
+5    theta <- theta + delta theta   (done by the caller / :class:`pi2_ros.core.updaters.PI2`)
+
+Because eq. (22) normalises by max - min, the update is invariant to adding a constant to S and to scaling
+all costs (q, phi and R) by a positive factor.  The implementation exploits the latter to stay finite for
+huge cost ranges: all costs are divided by their largest magnitude before S is formed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["PI2Result", "control_costs", "pi2_update", "projected_noise", "validate_costs"]
+
+
+@dataclass
+class PI2Result:
+    """Output of :func:`pi2_update`.
+
+    Attributes:
+        delta_theta: (D, B) the update of step 4.
+        probabilities: (K, N) P(tau_i,k) of eq. (22); each column sums to 1.
+        cost_to_go: (K, N) S(tau_i,k) of step 2.2 (in the caller's units).
+        projected_noise: (K, N, D, B) M_t eps_t.
+    """
+
+    delta_theta: np.ndarray
+    probabilities: np.ndarray
+    cost_to_go: np.ndarray
+    projected_noise: np.ndarray
+
+
+def validate_costs(state_costs: np.ndarray, terminal_costs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Check shapes (K, N) and (K,) and finiteness; a NaN/inf is reported with its roll-out index."""
+    q = np.asarray(state_costs, dtype=float)
+    phi = np.asarray(terminal_costs, dtype=float).reshape(-1)
+    if q.ndim != 2:
+        raise ValueError(f"state_costs must be (K, N), got shape {q.shape}")
+    if phi.shape != (q.shape[0],):
+        raise ValueError(f"terminal_costs must be (K,) = ({q.shape[0]},), got shape {phi.shape}")
+    bad_q = ~np.isfinite(q)
+    if bad_q.any():
+        k, i = np.argwhere(bad_q)[0]
+        raise ValueError(f"roll-out {k}: state cost at time step {i} is {q[k, i]} (must be finite)")
+    bad_phi = ~np.isfinite(phi)
+    if bad_phi.any():
+        k = int(np.flatnonzero(bad_phi)[0])
+        raise ValueError(f"roll-out {k}: terminal cost is {phi[k]} (must be finite)")
+    return q, phi
+
+
+def _r_diagonal(control_weights: np.ndarray, n_dofs: int, n_bases: int) -> np.ndarray:
+    r = np.asarray(control_weights, dtype=float)
+    if r.ndim == 0:
+        r = np.full((n_dofs, n_bases), float(r))
+    elif r.shape == (n_dofs,):
+        r = np.repeat(r[:, None], n_bases, axis=1)
+    elif r.shape != (n_dofs, n_bases):
+        raise ValueError(
+            f"control weights R must be scalar, ({n_dofs},) or ({n_dofs}, {n_bases}), got {r.shape}"
+        )
+    if not np.all(np.isfinite(r)) or np.any(r <= 0):
+        raise ValueError("control weights R must be finite and > 0 (R^-1 is used in M_t)")
+    return r
+
+
+def projected_noise(
+    eps: np.ndarray, basis: np.ndarray, control_weights: np.ndarray, rel_tol: float = 1e-12
+) -> tuple[np.ndarray, np.ndarray]:
+    """M_t eps_t of Table I step 2.1 for every roll-out, sample and DOF.
+
+    Args:
+        eps: (K, N, D, B) noise; basis: g_t, (N, D, B); control_weights: diagonal of R, (D,) or (D, B).
+        rel_tol: g^T R^-1 g below rel_tol * its maximum (or exactly 0) counts as ~0.
+
+    Returns:
+        (m_eps (K, N, D, B), valid (N, D) bool -- where M_t is defined).
+    """
+    g = np.asarray(basis, dtype=float)
+    _, n_d, n_b = g.shape
+    r_inv = 1.0 / _r_diagonal(control_weights, n_d, n_b)
+    r_inv_g = r_inv[None] * g
+    denom = np.einsum("ndb,ndb->nd", g, r_inv_g)
+    top = denom.max(initial=0.0)
+    valid = denom > rel_tol * top if top > 0 else np.zeros(denom.shape, dtype=bool)
+    # Scalar projection (g^T eps) / (g^T R^-1 g) per (k, t, dof); M eps = that times R^-1 g.
+    coef = np.einsum("ndb,kndb->knd", g, eps) / np.where(valid, denom, 1.0)[None]
+    coef *= valid[None]
+    return coef[..., None] * r_inv_g[None], valid
+
+
+def control_costs(theta: np.ndarray, m_eps: np.ndarray, control_weights: np.ndarray) -> np.ndarray:
+    """0.5 (theta + M_t eps_t)^T R (theta + M_t eps_t) per roll-out and sample, (K, N)."""
+    theta = np.asarray(theta, dtype=float)
+    r = _r_diagonal(control_weights, *theta.shape)
+    # Expanded so no (K, N, D, B) temporary beyond m_eps itself is needed.
+    base = np.sum(r * theta * theta)
+    cross = np.einsum("kndb,db->kn", m_eps, r * theta)
+    quad = np.einsum("kndb,kndb,db->kn", m_eps, m_eps, r, optimize=True)
+    return 0.5 * (base + 2.0 * cross + quad)
+
+
+def pi2_update(
+    theta: np.ndarray,
+    eps: np.ndarray,
+    state_costs: np.ndarray,
+    terminal_costs: np.ndarray,
+    basis: np.ndarray,
+    activations: np.ndarray,
+    control_weights: np.ndarray,
+    c: float = 10.0,
+    time_weighting: bool = True,
+) -> PI2Result:
+    """One PI2 update (Table I steps 2-4).
+
+    Args:
+        theta: (D, B) current parameters; the roll-outs executed theta + eps_t.
+        eps: (K, N, D, B) noise of every roll-out at every sample.
+        state_costs: (K, N) q_t; terminal_costs: (K,) phi_N.
+        basis: g_t of eq. (21), (N, D, B).
+        activations: basis activations w^m_t, (N, B) (shared by all DOFs) or (N, D, B).
+        control_weights: diagonal of R, (D,) or (D, B), > 0.
+        c: the constant of eq. (22).
+        time_weighting: use the (N - i) factor of step 4 (True in the paper).
+
+    Returns:
+        :class:`PI2Result`; ``theta + result.delta_theta`` is the new theta.
+
+    Raises:
+        ValueError: inconsistent shapes, NaN/inf costs (naming the roll-out), non-positive R.
+    """
+    theta = np.asarray(theta, dtype=float)
+    eps = np.asarray(eps, dtype=float)
+    q, phi = validate_costs(state_costs, terminal_costs)
+    if theta.ndim != 2:
+        raise ValueError(f"theta must be (D, B), got shape {theta.shape}")
+    n_d, n_b = theta.shape
+    n_k, n = q.shape
+    if eps.shape != (n_k, n, n_d, n_b):
+        raise ValueError(f"eps must be (K, N, D, B) = {(n_k, n, n_d, n_b)}, got {eps.shape}")
+    if not np.all(np.isfinite(eps)):
+        k = int(np.flatnonzero(~np.isfinite(eps).reshape(n_k, -1).all(axis=1))[0])
+        raise ValueError(f"roll-out {k}: exploration noise contains NaN or inf")
+    basis = np.asarray(basis, dtype=float)
+    if basis.shape != (n, n_d, n_b):
+        raise ValueError(f"basis g_t must be (N, D, B) = {(n, n_d, n_b)}, got {basis.shape}")
+    w = np.asarray(activations, dtype=float)
+    if w.shape == (n, n_b):
+        w = w[:, None, :]
+    elif w.shape != (n, n_d, n_b):
+        raise ValueError(f"activations must be (N, B) = {(n, n_b)} or (N, D, B), got {w.shape}")
+    if not np.isfinite(c) or c <= 0:
+        raise ValueError(f"c must be finite and > 0, got {c!r}")
+
+    m_eps, valid = projected_noise(eps, basis, control_weights)
+    ctrl = control_costs(theta, m_eps, control_weights)
+
+    # Scale all costs by one positive factor: P is invariant to it and S cannot overflow.
+    scale = max(np.abs(q).max(initial=0.0), np.abs(phi).max(initial=0.0), np.abs(ctrl).max(initial=0.0))
+    scale = scale if scale > 0 and np.isfinite(scale) else 1.0
+    qs, phis, ctrls = q / scale, phi / scale, ctrl / scale
+    # S_i = phi + sum_{j>=i} q_j + sum_{j>=i+1} ctrl_j (reverse cumulative sums along time).
+    q_to_go = np.cumsum(qs[:, ::-1], axis=1)[:, ::-1]
+    c_to_go = np.cumsum(ctrls[:, ::-1], axis=1)[:, ::-1]
+    s = phis[:, None] + q_to_go
+    s[:, :-1] += c_to_go[:, 1:]
+
+    s_min = s.min(axis=0, keepdims=True)
+    s_range = s.max(axis=0, keepdims=True) - s_min
+    # Relative tolerance: a range at rounding level of |S| is no information, so P stays uniform there.
+    flat = s_range <= 1e-12 * np.maximum(np.abs(s).max(axis=0, keepdims=True), 1e-300)
+    expo = np.exp(-c * (s - s_min) / np.where(flat, 1.0, s_range))
+    expo = np.where(flat, 1.0, expo)
+    p = expo / expo.sum(axis=0, keepdims=True)
+
+    dtheta_t = np.einsum("kn,kndb->ndb", p, m_eps)
+    time_w = (n - np.arange(n, dtype=float)) if time_weighting else np.ones(n)
+    weights = time_w[:, None, None] * w * valid[:, :, None]
+    wsum = weights.sum(axis=0)
+    num = np.einsum("ndb,ndb->db", weights, dtheta_t)
+    delta = np.where(wsum > 0, num / np.where(wsum > 0, wsum, 1.0), 0.0)
+    return PI2Result(delta_theta=delta, probabilities=p, cost_to_go=s * scale, projected_noise=m_eps)

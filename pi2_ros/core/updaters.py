@@ -1,0 +1,149 @@
+"""The updater interface shared by PI2 and alternative policy-improvement rules, plus a registry by name.
+
+An :class:`Updater` turns a :class:`RolloutBatch` (the roll-outs of one update, noise relative to the current
+theta) into new parameters.  Updaters that shape their own exploration override the optional hooks:
+
+* ``propose(theta, rng, n_rollouts, update)`` -- return noise (n, N, D, B) to use instead of the learner's
+  exploration model (CMA-ES asks its own samples; PI2-CMA samples from its adapted covariance), or None.
+* ``tell(batch, result)`` -- called after :meth:`update`; adaptive updaters learn from it (e.g. covariance).
+* ``state_dict`` / ``load_state_dict`` -- serialisable internal state, so a run can be resumed.
+
+Register a new rule with ``@register_updater("name")``; :func:`make_updater` builds one from its name, which
+is how the CLI (``--algo``) and the ROS parameters select it.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pi2_ros.core.pi2 import pi2_update
+
+__all__ = [
+    "PI2",
+    "UPDATERS",
+    "RolloutBatch",
+    "UpdateResult",
+    "Updater",
+    "make_updater",
+    "register_updater",
+]
+
+
+@dataclass
+class RolloutBatch:
+    """Everything an update may use.  Shapes: K roll-outs, N samples, D DOFs, B bases.
+
+    Attributes:
+        theta: (D, B) parameters the noise is relative to (the current theta).
+        eps: (K, N, D, B) noise; roll-out k executed theta + eps[k, t] (reused roll-outs included, their eps
+            rewritten relative to this theta).
+        state_costs: (K, N) q_t; terminal_costs: (K,) phi_N.
+        basis: g_t of eq. (21), (N, D, B); activations: psi_m(x_t), (N, B).
+        control_weights: diagonal of R, (D,) or (D, B).
+        update: update index; reused: (K,) bool, True for roll-outs carried over from earlier updates.
+    """
+
+    theta: np.ndarray
+    eps: np.ndarray
+    state_costs: np.ndarray
+    terminal_costs: np.ndarray
+    basis: np.ndarray
+    activations: np.ndarray
+    control_weights: np.ndarray
+    update: int = 0
+    reused: np.ndarray | None = None
+
+
+@dataclass
+class UpdateResult:
+    """New parameters plus whatever diagnostics the rule produces (e.g. "probabilities": (K, N))."""
+
+    theta: np.ndarray
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+class Updater(ABC):
+    """A policy-improvement rule.  Only :meth:`update` is required."""
+
+    name: str = ""
+
+    @abstractmethod
+    def update(self, batch: RolloutBatch) -> UpdateResult:
+        """New parameters from one batch of roll-outs."""
+
+    def propose(
+        self, theta: np.ndarray, rng: np.random.Generator, n_rollouts: int, update: int
+    ) -> np.ndarray | None:
+        """Noise (n_rollouts, N, D, B) this updater wants executed, or None to use the learner's model."""
+        return None
+
+    def tell(self, batch: RolloutBatch, result: UpdateResult) -> None:  # noqa: B027 -- optional hook
+        """Hook after :meth:`update` for rules that adapt their exploration."""
+
+    def state_dict(self) -> dict[str, Any]:
+        """JSON-serialisable internal state (lists, numbers, strings)."""
+        return {}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:  # noqa: B027 -- stateless by default
+        """Restore what :meth:`state_dict` returned."""
+
+
+UPDATERS: dict[str, Callable[..., Updater]] = {}
+
+
+def register_updater(name: str) -> Callable[[type[Updater]], type[Updater]]:
+    """Class decorator adding an updater to :data:`UPDATERS` under ``name``."""
+
+    def deco(cls: type[Updater]) -> type[Updater]:
+        if name in UPDATERS and UPDATERS[name] is not cls:
+            raise ValueError(f"updater name {name!r} is already registered by {UPDATERS[name]!r}")
+        cls.name = name
+        UPDATERS[name] = cls
+        return cls
+
+    return deco
+
+
+def make_updater(name: str, **kwargs: Any) -> Updater:
+    """Instantiate a registered updater; unknown names list the registered ones."""
+    try:
+        factory = UPDATERS[name]
+    except KeyError:
+        raise ValueError(f"unknown updater {name!r}; registered: {', '.join(sorted(UPDATERS))}") from None
+    return factory(**kwargs)
+
+
+@register_updater("pi2")
+class PI2(Updater):
+    """PI2 of Table I (see :mod:`pi2_ros.core.pi2`): theta <- theta + delta theta.
+
+    Args:
+        c: sensitivity of eq. (22) (10 in the paper).
+        time_weighting: the (N - i) weights of step 4.
+    """
+
+    def __init__(self, c: float = 10.0, time_weighting: bool = True) -> None:
+        self.c = float(c)
+        self.time_weighting = bool(time_weighting)
+
+    def update(self, batch: RolloutBatch) -> UpdateResult:
+        res = pi2_update(
+            batch.theta,
+            batch.eps,
+            batch.state_costs,
+            batch.terminal_costs,
+            batch.basis,
+            batch.activations,
+            batch.control_weights,
+            c=self.c,
+            time_weighting=self.time_weighting,
+        )
+        return UpdateResult(
+            theta=np.asarray(batch.theta, dtype=float) + res.delta_theta,
+            info={"probabilities": res.probabilities, "cost_to_go": res.cost_to_go},
+        )

@@ -1,0 +1,196 @@
+"""The learning loop: determinism, reuse bookkeeping, callbacks, resume, executors."""
+
+import json
+
+import numpy as np
+import pytest
+
+from pi2_ros.core.executors import PoolExecutor, SerialExecutor
+from pi2_ros.core.exploration import ExplorationConfig, make_exploration
+from pi2_ros.core.learner import Callback, Learner, LearnerConfig, LearnerState, rollout_total_costs
+from pi2_ros.core.task import RolloutRequest, RolloutResult
+from pi2_ros.core.updaters import make_updater
+from pi2_sim.viapoint import ViaPointTask
+
+
+def small_task():
+    return ViaPointTask(n_dofs=2, n_bases=5, duration=0.5, dt=0.02)
+
+
+def make_learner(seed=0, task=None, executor=None, n_updates=8, callbacks=(), state=None, **cfg):
+    task = task or small_task()
+    ex = make_exploration(
+        ExplorationConfig(sigma=20.0, schedule="linear", floor=0.1, n_updates=n_updates),
+        task.activations(),
+        task.dmp_config.n_dofs,
+    )
+    return Learner(
+        task,
+        executor or SerialExecutor(task),
+        make_updater("pi2"),
+        ex,
+        LearnerConfig(n_updates=n_updates, **cfg),
+        rng=seed,
+        callbacks=callbacks,
+        state=state,
+    )
+
+
+def test_learning_smoke_cost_decreases():
+    curve = make_learner(n_updates=25).learn()
+    assert len(curve) == 26
+    assert curve[-1] < 0.8 * curve[0]
+
+
+def test_same_seed_bit_identical_curve():
+    a = make_learner(seed=3).learn()
+    b = make_learner(seed=3).learn()
+    c = make_learner(seed=4).learn()
+    assert a == b
+    assert a != c
+
+
+def test_rollout_counts_and_reuse():
+    infos = []
+
+    class Rec(Callback):
+        def on_update(self, learner, info):
+            infos.append(info)
+
+    learner = make_learner(n_updates=3, callbacks=[Rec()])
+    learner.learn()
+    assert [i.n_rollouts for i in infos] == [10, 15, 20]
+    assert [int(i.reused.sum()) for i in infos] == [0, 5, 5]
+    assert [len(i.reused) for i in infos] == [10, 10, 10]
+
+
+def test_reused_rollouts_keep_executed_parameters():
+    captured = {}
+
+    class Rec(Callback):
+        def on_rollouts(self, learner, requests, results):
+            if not requests[0].evaluation:
+                captured.setdefault(requests[0].update, (requests, results))
+
+    learner = make_learner(n_updates=2, callbacks=[Rec()])
+    learner.step()
+    # Every kept roll-out's theta_new + eps' equals the theta_old + eps it executed.
+    executed = {tuple(np.round(r.parameters().ravel(), 9)) for r in captured[0][0]}
+    kept = learner.theta[None, None] + learner._reuse_eps
+    for k in range(len(kept)):
+        assert tuple(np.round(kept[k].ravel(), 9)) in executed
+    # And their stored state costs are those reported by the executor.
+    q_exec = {tuple(r.state_costs) for r in captured[0][1]}
+    for q in learner._reuse_q:
+        assert tuple(q) in q_exec
+
+
+def test_reuse_keeps_the_best():
+    learner = make_learner(n_updates=1)
+    learner.step()
+    costs = rollout_total_costs(
+        learner.theta,
+        learner._reuse_eps,
+        learner._reuse_q,
+        learner._reuse_phi,
+        learner.basis,
+        learner.control_weights,
+    )
+    assert np.all(np.diff(costs) >= 0)
+
+
+def test_callbacks_order_and_stop():
+    events = []
+
+    class Rec(Callback):
+        def on_start(self, learner):
+            events.append("start")
+
+        def on_rollouts(self, learner, requests, results):
+            events.append("eval" if requests[0].evaluation else f"rollouts{len(requests)}")
+
+        def on_update(self, learner, info):
+            events.append(f"update{info.update}")
+            return info.update < 1  # stop after the second update
+
+        def on_end(self, learner):
+            events.append("end")
+
+    curve = make_learner(n_updates=10, callbacks=[Rec()]).learn()
+    assert events == [
+        "eval", "start", "rollouts10", "eval", "update0", "rollouts5", "eval", "update1", "end"
+    ]
+    assert len(curve) == 3
+
+
+def test_resume_from_state_is_bit_identical():
+    full = make_learner(seed=11, n_updates=6)
+    full_curve = full.learn()
+    first = make_learner(seed=11, n_updates=6)
+    first.learn(3)
+    state = LearnerState.from_dict(json.loads(json.dumps(first.state().to_dict())))
+    resumed = make_learner(seed=999, n_updates=6, state=state)  # seed ignored: the state carries the rng
+    curve = resumed.learn(3)
+    assert curve == full_curve
+    assert np.array_equal(resumed.theta, full.theta)
+
+
+def test_failed_rollouts_are_dropped():
+    class Flaky:
+        def __init__(self, task):
+            self.inner = SerialExecutor(task)
+
+        def execute(self, requests):
+            out = self.inner.execute(requests)
+            return [
+                RolloutResult(r.run_id, r.update, r.index, "failed", "boom") if r.index == 0 else o
+                for r, o in zip(requests, out, strict=True)
+            ]
+
+    infos = []
+
+    class Rec(Callback):
+        def on_update(self, learner, info):
+            infos.append(info)
+
+    task = small_task()
+    make_learner(task=task, executor=Flaky(task), n_updates=2, callbacks=[Rec()]).learn()
+    assert [i.n_failed for i in infos] == [1, 1]
+    assert len(infos[0].reused) == 9
+
+
+def test_nan_cost_from_task_names_rollout():
+    class Broken:
+        def __init__(self, task):
+            self.inner = SerialExecutor(task)
+
+        def execute(self, requests):
+            out = self.inner.execute(requests)
+            if not requests[0].evaluation:
+                out[2].state_costs = out[2].state_costs.copy()
+                out[2].state_costs[4] = np.nan
+            return out
+
+    task = small_task()
+    with pytest.raises(ValueError, match="roll-out 2"):
+        make_learner(task=task, executor=Broken(task)).learn(1)
+
+
+def _factory():
+    return small_task()
+
+
+def test_pool_executor_matches_serial():
+    task = small_task()
+    rng = np.random.default_rng(0)
+    n, d, b = task.dmp_config.n_steps, 2, 5
+    reqs = [
+        RolloutRequest("r", 0, k, task.initial_theta(), rng.standard_normal((n, d, b)) * 10, seed=k)
+        for k in range(5)
+    ]
+    serial = SerialExecutor(task).execute(reqs)
+    with PoolExecutor(_factory, n_workers=2, start_method="fork") as pool:
+        pooled = pool.execute(reqs)
+    assert [r.index for r in pooled] == list(range(5))
+    for s, p in zip(serial, pooled, strict=True):
+        assert p.ok and np.array_equal(s.state_costs, p.state_costs)

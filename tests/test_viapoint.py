@@ -1,0 +1,63 @@
+"""The via-point arm: kinematics, goal, cost terms of eq. (24)."""
+
+import numpy as np
+import pytest
+
+from pi2_sim.viapoint import ViaPointTask, end_effector, goal_angles, joint_positions
+
+
+@pytest.mark.parametrize("d", [2, 10, 50])
+def test_start_and_goal_geometry(d):
+    assert end_effector(np.zeros(d)) == pytest.approx([1.0, 0.0])
+    tip = end_effector(goal_angles(d))
+    assert tip[0] == pytest.approx(0.0, abs=1e-12)  # the semicircle's tip touches the y axis
+    pts = joint_positions(goal_angles(d))
+    assert pts.shape == (d + 1, 2)
+    assert pts[0] == pytest.approx([0, 0])
+    assert pts[-1] == pytest.approx(tip)
+    # Links have length 1/d.
+    assert np.allclose(np.linalg.norm(np.diff(pts, axis=0), axis=1), 1.0 / d)
+
+
+def test_kinematics_batch_shapes():
+    a = np.random.default_rng(0).standard_normal((7, 4, 3))
+    assert end_effector(a).shape == (7, 4, 2)
+    assert joint_positions(a).shape == (7, 4, 4, 2)
+    assert np.allclose(joint_positions(a)[..., -1, :], end_effector(a))
+
+
+def test_initial_policy_follows_min_jerk_to_goal():
+    task = ViaPointTask(n_dofs=10)
+    tr = task.simulate(np.broadcast_to(task.initial_theta(), (51, 10, 10)))
+    assert np.abs(tr.y[-1] - task.goal).max() < 0.05 * np.pi / 10
+    assert np.abs(tr.y - task.demonstration).max() < 0.05 * np.pi / 10
+
+
+def test_cost_terms_and_weights():
+    task = ViaPointTask(n_dofs=3)
+    assert task.joint_weights == pytest.approx(np.array([3, 2, 1]) / 6)
+    assert task.control_weights() == pytest.approx(np.array([3, 2, 1]) / 6 * 0.01)
+    tr = task.simulate(np.broadcast_to(task.initial_theta(), (51, 3, 10)))
+    terms = task.cost(tr)
+    assert terms.state_costs.shape == (51,)
+    assert terms.terminal_cost == 0.0
+    err = np.sum((np.array([0.5, 0.5]) - end_effector(tr.y[30])) ** 2)
+    assert terms.measurements["via_cost"] == pytest.approx(1e8 * err * 0.01)
+    acc = 0.1 * (tr.ydd**2) @ task.joint_weights * 0.01
+    assert terms.state_costs[30] == pytest.approx(acc[30] + 1e8 * err * 0.01)
+    assert np.delete(terms.state_costs, 30) == pytest.approx(np.delete(acc, 30))
+
+
+def test_breakdown_sums_and_per_step_scale():
+    task = ViaPointTask(n_dofs=10)
+    b = task.cost_breakdown(task.initial_theta())
+    assert b["total"] == pytest.approx(b["via"] + b["acceleration"] + b["control"])
+    raw = ViaPointTask(n_dofs=10, scale_by_dt=False).cost_breakdown(task.initial_theta())
+    assert raw["total"] == pytest.approx(100 * b["total"])
+
+
+def test_bad_config():
+    with pytest.raises(ValueError, match="acc_term"):
+        ViaPointTask(acc_term="jerk")
+    with pytest.raises(ValueError, match="via_time"):
+        ViaPointTask(via_time=2.0)
