@@ -17,6 +17,11 @@ COMMANDS: list[tuple[tuple[str, ...], str, str]] = [
     (("train",), "pi2_ros.train", "train a task: start the learner and executor nodes, stop them at the end"),
     (("bench", "viapoint"), "pi2_ros.bench.viapoint", "via-point arm benchmark (the paper's table)"),
     (("bench", "dog"), "pi2_ros.bench.dog", "robot-dog gap-jump benchmark (the paper's Fig. 2)"),
+    (("bench", "recording"), "pi2_ros.bench.recording", "recording overhead: train with and without a bag"),
+    (("bag", "info"), "pi2_ros.recording.info", "a recorded run: topics, counts, duration, config, cost"),
+    (("bag", "recover"), "pi2_ros.recording.recover", "make the bag of a killed run complete and valid"),
+    (("replay",), "pi2_ros.replay", "publish a bag's topics again, or --rerun its roll-outs"),
+    (("report",), "pi2_ros.report", "learning curves, summary table and movement pictures from bags"),
 ]
 
 

@@ -57,6 +57,8 @@ PARAMS = [
     Param("max_attempts", 5, "attempts per roll-out before the run fails", low=1, high=1000),
     Param("return_trajectories", False, "ask executors for joint trajectories (recorded with the results)"),
     Param("bag", "", "record every request, result and update to this new rosbag2 (MCAP) folder; empty: off"),
+    Param("resume_from", "", "continue the run recorded in this bag (its configuration; recorded results "
+          "answer the replayed roll-outs, then the live executors); empty: a new run"),
 ]
 
 
@@ -142,6 +144,12 @@ class LearnerNode(Node):
         super().__init__("pi2_learner")
         self.params = declare_all(self, PARAMS)
         self.config = run_config_from_parameters(self.params)
+        self.resume = None
+        if self.params["resume_from"]:  # the recorded run's configuration replaces the parameters'
+            from pi2_ros.recording.resume import load_resume
+
+            self.resume = load_resume(self.params["resume_from"])
+            self.config = self.resume.config
         try:
             self.task = make_task(self.config.task, self.config.task_params)
         except ValueError as exc:
@@ -159,7 +167,9 @@ class LearnerNode(Node):
             heartbeat_timeout=self.params["heartbeat_timeout"], executor_wait=self.params["executor_wait"],
             max_attempts=self.params["max_attempts"], on_message=self.on_message,
         )
-        self.learner = build_learner(self.config, self.task, self.pool, callbacks=[_Publish(self)])
+        executor = self.pool if self.resume is None else self.resume.executor(
+            self.pool, self.on_message, self.task.dmp_config.n_steps)
+        self.learner = build_learner(self.config, self.task, executor, callbacks=[_Publish(self)])
 
     def on_message(self, kind: str, m: Any) -> None:
         """Recording hook: every request sent, result received and update published passes here."""
@@ -185,10 +195,14 @@ class LearnerNode(Node):
             from pi2_ros.recording.recorder import BagRecorder
 
             self.recorder = BagRecorder(Path(self.params["bag"]))
+            if self.resume is not None:
+                self.recorder.custom_data.update(self.resume.custom_data())
             self.recorder.record(RUN_INFO, info)
             self.recorder.end_trial()
             log.info(f"recording to {self.params['bag']}")
         self.run_info_pub.publish(info)
+        if self.resume is not None:
+            log.info(self.resume.summary())
         wanted = self.params["min_executors"]
         live = self.pool.wait_for_executors(wanted, self.params["executor_wait"])
         if len(live) < wanted:

@@ -36,6 +36,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--run-id", help="name of the run (default: a fresh id)")
     parser.add_argument("--params-file", type=Path, help="learner parameters YAML (default: the task's)")
     parser.add_argument("--bag", type=Path, help="record the run to this rosbag2 folder")
+    parser.add_argument("--resume", type=Path, metavar="BAG",
+                        help="continue the run recorded in BAG (its task and configuration; the other "
+                             "options set only executors and logs); records to --bag (default: BAG-resumed)")
     parser.add_argument("--log-dir", type=Path, help="where the executors' logs go (default: a temp dir)")
 
 
@@ -70,7 +73,20 @@ def run(args: argparse.Namespace) -> int:
 
     if args.executors < 1:
         raise SystemExit("pi2 train: --executors must be >= 1")
+    if args.resume is not None:  # the recorded run decides task and configuration (recording/resume.py)
+        from pi2_ros.recording.reader import BagError, open_bag
+        from pi2_ros.recording.resume import default_bag
+
+        try:
+            with open_bag(args.resume) as bag:
+                args.task = bag.run_info.task
+        except BagError as exc:
+            raise SystemExit(f"pi2 train: --resume: {exc}") from exc
+        args.bag = args.bag or default_bag(args.resume)
+        print(f"pi2 train: resuming {args.resume}, recording to {args.bag}", flush=True)
     params = learner_parameters(args)
+    if args.resume is not None:
+        params["resume_from"] = str(args.resume)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     log_dir = args.log_dir or Path(tempfile.mkdtemp(prefix="pi2-train-"))
