@@ -403,14 +403,17 @@ class HardwareExecutorNode(Node):
         except Refused:
             states = False
         log = self.get_logger()
+        # (rclpy: one call site, one severity -- hence the separate calls)
         if controller != self._seen["controller"]:
-            topic = self.p["trajectory_topic"]
-            (log.info if controller else log.warning)(
-                f"controller connected on {topic}" if controller else f"no controller subscribed to {topic}")
+            if controller:
+                log.info(f"controller connected on {self.p['trajectory_topic']}")
+            else:
+                log.warning(f"no controller subscribed to {self.p['trajectory_topic']}")
         if states != self._seen["states"]:
-            (log.info if states else log.warning)(
-                f"joint states ok on {self.p['joint_states_topic']}" if states
-                else f"joint states not usable on {self.p['joint_states_topic']}")
+            if states:
+                log.info(f"joint states ok on {self.p['joint_states_topic']}")
+            else:
+                log.warning(f"joint states not usable on {self.p['joint_states_topic']}")
         self._seen = {"states": states, "controller": controller}
 
     def _on_joint_state(self, m: JointState) -> None:
@@ -764,11 +767,21 @@ class HardwareExecutorNode(Node):
         self._worker.join(timeout=5.0)
 
 
+def _resolved(cfg: DMPConfig) -> dict[str, float]:
+    return {"n_dofs": cfg.n_dofs, "n_bases": cfg.n_bases, "duration": float(cfg.duration),
+            "dt": float(cfg.dt),
+            "alpha_z": float(cfg.alpha_z), "beta_z": cfg.beta, "alpha_x": cfg.alpha_phase,
+            "tau": cfg.time_constant, "amplitude_scaling": bool(cfg.amplitude_scaling)}
+
+
 def _check_matches(task: Task, context) -> None:
     """The request's DMP must be the task's, or its costs would mean nothing (as pi2_sim.executor_node)."""
     mine, theirs = task.dmp(), context.dmp
-    if mine.config != theirs.config:
-        raise ContractError(f"request's DMP {theirs.config} differs from task's {mine.config}")
+    # Compare resolved values: the task's config may leave beta_z/alpha_x/tau at None (defaults), the
+    # config rebuilt from a message carries them explicitly, so DMPConfig == would refuse every request.
+    if _resolved(mine.config) != _resolved(theirs.config):
+        raise ContractError(
+            f"request's DMP {_resolved(theirs.config)} differs from task's {_resolved(mine.config)}")
     for name, a, b in (("start", task.start, context.start), ("goal", task.goal, context.goal),
                        ("fit_amplitude", mine.fit_amplitude, theirs.fit_amplitude)):
         if not np.array_equal(np.asarray(a, float), np.asarray(b, float), equal_nan=True):

@@ -1,0 +1,440 @@
+"""The hardware executor against the fake robot: standard JointTrajectory out, JointState in, safety first.
+
+Each ROS test starts its own processes (``python -m pi2_ros.fake_robot`` playing a ros2_control
+JointTrajectoryController + joint_state_broadcaster, ``python -m pi2_ros.hardware_executor``), both
+configured by the shipped example pi2_ros/config/hardware_viapoint.yaml, and an in-process "operator" node
+that sends requests, watches the trajectory topic (what the fake receives), the joint states and results,
+and publishes abort / re-arm / confirm. Readiness is waited for on the graph and on the executor's log
+lines ("controller connected", "joint states ok"), never with a fixed sleep.
+
+Tolerance of the end-to-end cost check: the fake tracks the commanded trajectory perfectly (lag 0) and
+interpolates it with the controller's cubic Hermite segments, publishing at 250 Hz with exact velocities;
+the executor resamples those joint states onto the DMP grid (cubic Hermite), so the measured positions at
+the grid points equal the commanded ones up to the resampling error (~1e-6 rad here), and
+:func:`measured_derivatives` then gives back the simulated accelerations exactly except at the last sample
+(where the robot decelerates into the hold). Offline, on this task, that put the total state cost within
+6e-5 relative of the simulated one (the via-point term dominates; the acceleration term within 1.5 %).
+The tests allow 1e-3 relative on the total and 5 % on the acceleration term.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Empty, String  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+
+from pi2_msgs.msg import RolloutResult  # noqa: E402
+from pi2_ros.contract import RequestContext, request_to_msg  # noqa: E402
+from pi2_ros.core.task import RolloutRequest as CoreRequest  # noqa: E402
+from pi2_ros.core.task import run_rollout  # noqa: E402
+from pi2_ros.hardware_executor import (  # noqa: E402
+    COMMAND_QOS,
+    JOINT_STATE_QOS,
+    OPERATOR_QOS,
+    PROMPT_QOS,
+    check_limits,
+    integrate_at_rate,
+    measured_derivatives,
+    resample,
+    return_profile,
+)
+from pi2_ros.processes import NodeProcess  # noqa: E402
+from pi2_ros.topics import REQUESTS, RESULTS, WORK_QOS  # noqa: E402
+from pi2_sim.tasks import make_task  # noqa: E402
+
+REPO = Path(__file__).resolve().parent.parent
+CONFIG = REPO / "pi2_ros" / "config" / "hardware_viapoint.yaml"
+TRAJ = "/joint_trajectory_controller/joint_trajectory"
+EXE = "/hardware_executor"
+PARAMS_2DOF = {"n_dofs": 2}
+ENV = {"RCUTILS_LOGGING_BUFFERED_STREAM": "0", "PYTHONUNBUFFERED": "1"}
+OK, FAILED, REFUSED = RolloutResult.STATUS_OK, RolloutResult.STATUS_FAILED, RolloutResult.STATUS_REFUSED
+
+
+def _node_process(name: str, module: str, tmp_path: Path, *params: str) -> NodeProcess:
+    argv = [sys.executable, "-m", module, "--ros-args", "--params-file", str(CONFIG)]
+    for p in params:
+        argv += ["-p", p]
+    return NodeProcess(name, argv, log_path=tmp_path / f"{name}.log", env=ENV)
+
+
+def _request(task_params: dict, rollout: int, theta: np.ndarray | None = None, eps: np.ndarray | None = None,
+             return_trajectory: bool = False):
+    """(message, core request, task) for a via-point roll-out."""
+    task = make_task("viapoint", task_params)
+    theta = task.initial_theta() if theta is None else theta
+    eps = np.zeros((task.dmp_config.n_steps, *theta.shape)) if eps is None else eps
+    core = CoreRequest(run_id="hwtest", update=0, index=rollout, theta=theta, eps=eps)
+    ctx = RequestContext(task="viapoint", task_params=task_params, dmp=task.dmp(), start=task.start,
+                         goal=task.goal, return_trajectory=return_trajectory)
+    return request_to_msg(core, ctx), core, task
+
+
+class Operator:
+    """The test's node: requests, results, what is sent to the controller, joint states, operator topics."""
+
+    def __init__(self, context) -> None:
+        self.node = Node("hw_test_operator", context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.results: list[RolloutResult] = []
+        self.trajectories: list[JointTrajectory] = []
+        self.states: list[tuple[float, np.ndarray]] = []
+        self.prompts: list[str] = []
+        n = self.node
+        self.requests = n.create_publisher(type(_request(PARAMS_2DOF, 0)[0]), REQUESTS, WORK_QOS)
+        self.abort_pub = n.create_publisher(Empty, "/pi2/abort", OPERATOR_QOS)
+        self.rearm_pub = n.create_publisher(Empty, f"{EXE}/rearm", OPERATOR_QOS)
+        self.confirm_pub = n.create_publisher(Empty, f"{EXE}/confirm", OPERATOR_QOS)
+        self.state_pub = n.create_publisher(JointState, "/joint_states", COMMAND_QOS)
+        self.result_sub = n.create_subscription(RolloutResult, RESULTS, self.results.append, WORK_QOS)
+        self.traj_sub = n.create_subscription(JointTrajectory, TRAJ, self.trajectories.append, COMMAND_QOS)
+        self.state_sub = n.create_subscription(JointState, "/joint_states", self._on_state, JOINT_STATE_QOS)
+        n.create_subscription(String, f"{EXE}/confirm_prompt", lambda m: self.prompts.append(m.data),
+                              PROMPT_QOS)
+
+    def _on_state(self, m: JointState) -> None:
+        self.states.append((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, np.array(m.position)))
+
+    def spin_until(self, condition, timeout: float) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if condition():
+                return True
+            self.executor.spin_once(timeout_sec=0.01)
+        return bool(condition())
+
+    def spin_for(self, seconds: float) -> None:
+        self.spin_until(lambda: False, seconds)
+
+    def wait_for_executor(self, executor: NodeProcess, robot: NodeProcess | None = None) -> None:
+        """The graph is connected both ways and the executor says it sees the controller and joint states."""
+        pubs = [self.requests, self.abort_pub, self.rearm_pub, self.confirm_pub]
+        ok = self.spin_until(lambda: all(p.get_subscription_count() >= 1 for p in pubs)
+                             and self.result_sub.get_publisher_count() >= 1
+                             and self.traj_sub.get_publisher_count() >= 1, 30)
+        assert ok, f"executor never connected\n{executor.output()}"
+        if robot is not None:
+            for text in ("controller connected", "joint states ok"):
+                assert self.spin_until(lambda t=text: t in executor.output(), 30), executor.output()
+
+    def send(self, message) -> None:
+        self.requests.publish(message)
+
+    def result(self, rollout: int, timeout: float = 20.0) -> RolloutResult:
+        found = lambda: [r for r in self.results if r.rollout == rollout]  # noqa: E731
+        assert self.spin_until(lambda: found(), timeout), f"no result for roll-out {rollout}"
+        return found()[0]
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+@pytest.fixture
+def operator(ros_context):
+    op = Operator(ros_context)
+    try:
+        yield op
+    finally:
+        op.close()
+
+
+def _received(robot: NodeProcess) -> int:
+    """Trajectories the fake robot logged as received (what the controller got)."""
+    return robot.output().count("received trajectory #")
+
+
+def _stop_all(*procs: NodeProcess) -> None:
+    codes = [p.stop() for p in procs]
+    assert codes == [0] * len(procs), "\n".join(p.output() for p in procs)
+
+
+def _duration(m: JointTrajectory) -> float:
+    d = m.points[-1].time_from_start
+    return d.sec + d.nanosec * 1e-9
+
+
+# --- unit tests of the pure parts -----------------------------------------------------------------------
+
+
+def test_measured_derivatives_give_back_the_simulated_states():
+    task = make_task("viapoint", PARAMS_2DOF)
+    traj = task.simulate(np.broadcast_to(task.initial_theta(), (task.dmp_config.n_steps, 2, 10)))
+    held = np.vstack([traj.y, traj.y[-1:]])  # the robot holds the last point
+    y, yd, ydd = measured_derivatives(held, task.dmp_config.dt, np.zeros(2))
+    np.testing.assert_allclose(y, traj.y)
+    np.testing.assert_allclose(yd, traj.yd, atol=1e-9)
+    np.testing.assert_allclose(ydd[:-1], traj.ydd[:-1], atol=1e-7)
+
+
+def test_limit_check_names_joint_time_and_limit():
+    task = make_task("viapoint", PARAMS_2DOF)
+    fine, k = integrate_at_rate(task.dmp(), np.broadcast_to(task.initial_theta(), (51, 2, 10)), task.start,
+                                task.goal, 100.0)
+    assert k == 1
+    names = ["a", "b"]
+    lo, hi, vmax = np.full(2, -1.0), np.full(2, 2.0), np.full(2, 8.0)
+    assert check_limits(fine.t, fine.y, fine.yd, names, lo, hi, vmax) == []
+    found = check_limits(fine.t, fine.y, fine.yd, names, np.full(2, -1.0), np.array([2.0, 1.0]),
+                         np.array([8.0, 3.0]))
+    kinds = {(v.kind, v.joint) for v in found}
+    assert kinds == {("position", "b"), ("velocity", "b")}, found
+    text = "; ".join(map(str, found))
+    assert "joint 'b' position" in text and "above its limit 1.0000 rad" in text and "rad/s" in text
+
+
+def test_control_rate_substeps_and_resampling():
+    task = make_task("viapoint", PARAMS_2DOF)
+    params = np.broadcast_to(task.initial_theta(), (51, 2, 10))
+    coarse = task.simulate(params)
+    fine, k = integrate_at_rate(task.dmp(), params, task.start, task.goal, 500.0)
+    assert k == 5 and len(fine.t) == 5 * 50 + 1
+    np.testing.assert_allclose(fine.t[::k], coarse.t, atol=1e-12)
+    assert np.max(np.abs(fine.y[::k] - coarse.y)) < 0.02  # a finer Euler step, same movement
+    # Hermite resampling is exact on a cubic.
+    t = np.linspace(0, 1, 11)
+    p = (t**3 - t)[:, None]
+    v = (3 * t**2 - 1)[:, None]
+    q = np.linspace(0, 1, 37)
+    got, got_v = resample(t, p, v, q)
+    np.testing.assert_allclose(got[:, 0], q**3 - q, atol=1e-12)
+    np.testing.assert_allclose(got_v[:, 0], 3 * q**2 - 1, atol=1e-12)
+    with pytest.raises(ValueError, match="joint states cover"):
+        resample(t, p, v, np.array([0.5, 1.5]))
+    _, yr, ydr = return_profile(np.array([1.0, 0.0]), np.zeros(2), np.array([0.5, 0.5]), 0.2, 100.0)
+    assert np.max(np.abs(ydr)) <= 0.5 + 1e-9 and np.allclose(yr[-1], 0) and np.allclose(ydr[[0, -1]], 0)
+
+
+def test_help_and_bad_parameters(tmp_path):
+    for module in ("pi2_ros.hardware_executor", "pi2_ros.fake_robot"):
+        out = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True, text=True,
+                             timeout=60)
+        assert out.returncode == 0, out.stderr
+        assert "joint_names" in out.stdout and "trajectory_topic" in out.stdout
+    out = subprocess.run([sys.executable, "-m", "pi2_ros.hardware_executor", "--help"], capture_output=True,
+                         text=True, timeout=60).stdout
+    for name in ("velocity_max", "joint_state_timeout", "confirm_each_rollout", "abort_topic",
+                 "return_velocity", "start_tolerance"):
+        assert name in out
+    bad = subprocess.run([sys.executable, "-m", "pi2_ros.hardware_executor", "--ros-args", "--params-file",
+                          str(CONFIG), "-p", "velocity_max:=[1.0]"], capture_output=True, text=True,
+                         timeout=60, env={**os.environ, **ENV})
+    assert bad.returncode == 2, bad.stderr
+    assert "velocity_max" in bad.stderr
+
+
+# --- against the fake robot -----------------------------------------------------------------------------
+
+
+def test_rollouts_end_to_end_with_return_to_start_limits_and_malformed(tmp_path, operator):
+    robot = _node_process("fake_robot", "pi2_ros.fake_robot", tmp_path)
+    executor = _node_process("hardware_executor", "pi2_ros.hardware_executor", tmp_path,
+                             "return_velocity:=4.0", "return_min_duration:=0.3")
+    try:
+        operator.wait_for_executor(executor, robot)
+
+        # 1. The noiseless roll-out from the start: one trajectory, measured cost ~ simulated cost.
+        msg, core, task = _request(PARAMS_2DOF, 0, return_trajectory=True)
+        operator.send(msg)
+        r = operator.result(0)
+        assert r.status == OK, r.message
+        assert len(operator.trajectories) == 1 and _received(robot) == 1  # already at the start: no return
+        sent = operator.trajectories[0]
+        assert list(sent.joint_names) == ["joint1", "joint2"] and len(sent.points) == 51
+        assert sent.header.stamp.sec > 0 and abs(_duration(sent) - 0.5) < 1e-9
+        sim = run_rollout(task, core)
+        _assert_close_to_simulation(r, sim)
+        measured = np.asarray(r.trajectory).reshape(51, 2)
+        # Resampling rounds the velocity kink where the controller stops into the hold at the end (~2e-4 rad).
+        np.testing.assert_allclose(measured, task.simulate(core.parameters()).y, atol=5e-4)
+
+        # 2. A noisy roll-out: first a slow return to the start, then the roll-out; cost ~ simulated.
+        rng = np.random.default_rng(3)
+        eps = np.broadcast_to(rng.normal(0.0, 20.0, (2, 10)), (51, 2, 10)).copy()
+        msg, core, task = _request(PARAMS_2DOF, 1, eps=eps)
+        operator.send(msg)
+        r = operator.result(1)
+        assert r.status == OK, r.message
+        assert len(operator.trajectories) == 3 and _received(robot) == 3
+        back = operator.trajectories[1]
+        assert np.allclose(back.points[-1].positions, task.start)
+        assert np.allclose(back.points[-1].velocities, 0)
+        assert np.allclose(back.points[0].positions, operator.trajectories[0].points[-1].positions, atol=1e-2)
+        v = np.array([p.velocities for p in back.points])
+        assert np.max(np.abs(v)) <= 4.0 + 1e-9 and _duration(back) >= 0.3
+        _assert_close_to_simulation(r, run_rollout(task, core))
+        values = dict(zip(r.measurement_names, r.measurement_values, strict=True))
+        assert values["hw_start_error"] <= 0.01 and values["hw_max_tracking_error"] < 0.2
+
+        # 3. Refused before anything is sent: malformed; position limit; velocity limit.
+        n_sent = len(operator.trajectories)
+        bad, _, _ = _request(PARAMS_2DOF, 2)
+        bad.contract_version = 99
+        operator.send(bad)
+        assert operator.result(2).status == REFUSED and "contract version" in operator.result(2).message
+
+        slow = {"n_dofs": 2, "duration": 1.0}
+        theta = make_task("viapoint", slow).initial_theta()
+        theta[1, 3:] += 1500.0  # pushes joint2 past its 2.2 rad limit, at about 7 rad/s
+        msg, core, task = _request(slow, 3, theta=theta)
+        states = task.simulate(core.parameters())
+        assert states.y[:, 1].max() > 2.2 and np.abs(states.yd).max(axis=0)[1] < 8.0  # position only
+        operator.send(msg)
+        r = operator.result(3)
+        assert r.status == REFUSED and "joint 'joint2' position" in r.message and "nothing sent" in r.message
+
+        fast = {"n_dofs": 2, "duration": 0.25, "via_time": 0.15}
+        msg, core, task = _request(fast, 4)
+        states = task.simulate(core.parameters())
+        assert states.y.max() < 2.2 and np.abs(states.yd).max() > 8.0  # velocity only
+        operator.send(msg)
+        r = operator.result(4)
+        assert r.status == REFUSED and "velocity" in r.message and "position" not in r.message, r.message
+        operator.spin_for(0.3)
+        assert len(operator.trajectories) == n_sent and _received(robot) == n_sent, "a refused roll-out moved"
+
+        # 4. ... and it keeps serving.
+        msg, core, task = _request(PARAMS_2DOF, 5)
+        operator.send(msg)
+        r = operator.result(5)
+        assert r.status == OK, r.message
+        _assert_close_to_simulation(r, run_rollout(task, core))
+    finally:
+        _stop_all(executor, robot)
+
+
+def _assert_close_to_simulation(r: RolloutResult, sim) -> None:
+    q, q_sim = np.asarray(r.state_costs), sim.state_costs
+    assert q.shape == q_sim.shape
+    assert abs(q.sum() - q_sim.sum()) <= 1e-3 * q_sim.sum(), (q.sum(), q_sim.sum())
+    values = dict(zip(r.measurement_names, r.measurement_values, strict=True))
+    assert abs(values["acc_cost"] - sim.measurements["acc_cost"]) <= 0.05 * sim.measurements["acc_cost"]
+    assert abs(values["via_error"] - sim.measurements["via_error"]) <= 1e-4
+
+
+def test_abort_stops_motion_and_refuses_until_rearmed(tmp_path, operator):
+    robot = _node_process("fake_robot", "pi2_ros.fake_robot", tmp_path)
+    executor = _node_process("hardware_executor", "pi2_ros.hardware_executor", tmp_path,
+                             "return_velocity:=4.0", "return_min_duration:=0.3")
+    try:
+        operator.wait_for_executor(executor, robot)
+        slow = {"n_dofs": 2, "duration": 2.0}
+        msg, _, task = _request(slow, 0)
+        operator.send(msg)
+        # Abort once the arm is visibly moving (well before the 2 s roll-out ends).
+        assert operator.spin_until(lambda: operator.states and operator.states[-1][1][1] > 0.15, 10)
+        operator.abort_pub.publish(Empty())
+        t_abort = time.monotonic()
+        r = operator.result(0, timeout=5)
+        assert r.status == FAILED and "aborted" in r.message, r.message
+        assert time.monotonic() - t_abort < 1.0
+        assert operator.spin_until(lambda: len(operator.trajectories) == 2, 2)
+        hold = operator.trajectories[1]
+        assert len(hold.points) == 1 and np.allclose(hold.points[0].velocities, 0)
+        assert _duration(hold) <= 0.05 + 1e-9
+        stopped_at = np.array(hold.points[0].positions)
+        assert stopped_at[1] < task.goal[1] - 0.3
+        # Motion stopped: over the next 0.3 s the arm stays where the hold put it.
+        operator.spin_for(0.2)
+        n0 = len(operator.states)
+        operator.spin_for(0.3)
+        later = np.array([s[1] for s in operator.states[n0:]])
+        assert len(later) > 10 and np.ptp(later, axis=0).max() < 1e-3
+        assert np.abs(later[-1] - stopped_at).max() < 0.05
+
+        # Disarmed: refused, nothing sent.
+        msg, _, _ = _request(PARAMS_2DOF, 1)
+        operator.send(msg)
+        r = operator.result(1)
+        assert r.status == REFUSED and "disarmed" in r.message and "rearm" in r.message, r.message
+        operator.spin_for(0.2)
+        assert len(operator.trajectories) == 2
+
+        # Re-armed: served again, starting with a return to the start from where it stopped.
+        operator.rearm_pub.publish(Empty())
+        assert operator.spin_until(lambda: "re-armed" in executor.output(), 10), executor.output()
+        msg, core, task = _request(PARAMS_2DOF, 2)
+        operator.send(msg)
+        r = operator.result(2)
+        assert r.status == OK, r.message
+        assert len(operator.trajectories) == 4
+        assert np.allclose(operator.trajectories[2].points[-1].positions, task.start)
+        _assert_close_to_simulation(r, run_rollout(task, core))
+    finally:
+        _stop_all(executor, robot)
+
+
+def test_confirmation_timeout_refuses_and_confirmation_runs(tmp_path, operator):
+    robot = _node_process("fake_robot", "pi2_ros.fake_robot", tmp_path)
+    executor = _node_process("hardware_executor", "pi2_ros.hardware_executor", tmp_path,
+                             "confirm_each_rollout:=true", "confirm_timeout:=1.0")
+    try:
+        operator.wait_for_executor(executor, robot)
+        msg, _, _ = _request(PARAMS_2DOF, 0)
+        operator.send(msg)
+        assert operator.spin_until(lambda: any("confirm roll-out 0/0" in p for p in operator.prompts), 10)
+        r = operator.result(0, timeout=10)
+        assert r.status == REFUSED and "confirmation" in r.message, r.message
+        assert operator.trajectories == [] and _received(robot) == 0
+
+        msg, core, task = _request(PARAMS_2DOF, 1)
+        operator.send(msg)
+        assert operator.spin_until(lambda: any("confirm roll-out 0/1" in p for p in operator.prompts), 10)
+        operator.confirm_pub.publish(Empty())
+        r = operator.result(1, timeout=10)
+        assert r.status == OK, r.message
+        assert len(operator.trajectories) == 1
+        _assert_close_to_simulation(r, run_rollout(task, core))
+    finally:
+        _stop_all(executor, robot)
+
+
+def test_missing_stale_and_incomplete_joint_states_are_refused(tmp_path, operator):
+    executor = _node_process("hardware_executor", "pi2_ros.hardware_executor", tmp_path,
+                             "joint_state_timeout:=0.3")
+    try:
+        operator.wait_for_executor(executor)
+        assert operator.spin_until(lambda: operator.state_pub.get_subscription_count() >= 2, 30)
+
+        msg, _, _ = _request(PARAMS_2DOF, 0)
+        operator.send(msg)
+        r = operator.result(0)
+        assert r.status == REFUSED and "no joint states received on /joint_states" in r.message, r.message
+
+        def publish(names, seconds):
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                m = JointState(name=names, position=[0.0] * len(names), velocity=[0.0] * len(names))
+                m.header.stamp = operator.node.get_clock().now().to_msg()
+                operator.state_pub.publish(m)
+                operator.spin_for(0.01)
+
+        publish(["joint1", "joint2"], 0.3)
+        operator.spin_for(0.5)  # deliberately longer than joint_state_timeout: the states go stale
+        msg, _, _ = _request(PARAMS_2DOF, 1)
+        operator.send(msg)
+        r = operator.result(1)
+        assert r.status == REFUSED and "stale" in r.message, r.message
+
+        msg, _, _ = _request(PARAMS_2DOF, 2)
+        publish(["joint1"], 0.2)
+        operator.send(msg)
+        publish(["joint1"], 0.3)
+        r = operator.result(2)
+        assert r.status == REFUSED and "lack configured joint(s) ['joint2']" in r.message, r.message
+        assert operator.trajectories == []
+    finally:
+        _stop_all(executor)
