@@ -130,7 +130,8 @@ def qos_from_rosbags(qos: Any) -> Any:
 
 def topic_qos(topic: str) -> Any:
     """The rclpy QoSProfile ``topic`` is offered with by this project (:mod:`pi2_ros.topics`), or None."""
-    from pi2_ros.topics import LATCHED_QOS, REQUESTS, RESULTS, RUN_INFO, STATUS, STATUS_QOS, UPDATES, WORK_QOS
+    from pi2_ros import topics as t
 
-    return {REQUESTS: WORK_QOS, RESULTS: WORK_QOS, UPDATES: WORK_QOS, RUN_INFO: LATCHED_QOS,
-            STATUS: STATUS_QOS}.get(topic)
+    updates = getattr(t, "UPDATES_QOS", t.WORK_QOS)  # policy updates got a QoS of their own (latched)
+    return {t.REQUESTS: t.WORK_QOS, t.RESULTS: t.WORK_QOS, t.UPDATES: updates, t.RUN_INFO: t.LATCHED_QOS,
+            t.STATUS: t.STATUS_QOS}.get(topic)
