@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pi2_ros.core.dmp import DMP, DMPConfig
-from pi2_ros.core.pi2 import control_costs, pi2_update, projected_noise
+from pi2_ros.core.pi2 import control_costs, pi2_update, projected_noise, rollout_control_costs
 from pi2_ros.core.updaters import PI2, UPDATERS, RolloutBatch, make_updater
 
 
@@ -208,6 +208,9 @@ def test_control_costs_expansion_matches_direct():
         "kndb,d,kndb->kn", p["theta"] + m_eps, p["control_weights"], p["theta"] + m_eps
     )
     assert np.allclose(control_costs(p["theta"], m_eps, p["control_weights"]), direct)
+    assert np.allclose(rollout_control_costs(p["theta"], p["eps"], p["basis"], p["control_weights"]), direct)
+    res = pi2_update(**p)
+    assert np.allclose(res.projected_noise, m_eps)
 
 
 def test_shape_and_weight_errors():

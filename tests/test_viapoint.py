@@ -61,3 +61,48 @@ def test_bad_config():
         ViaPointTask(acc_term="jerk")
     with pytest.raises(ValueError, match="via_time"):
         ViaPointTask(via_time=2.0)
+
+
+def test_bench_smoke_json_format(tmp_path):
+    import argparse
+    import json
+
+    from pi2_ros.bench import viapoint as bench
+
+    parser = argparse.ArgumentParser()
+    bench.add_arguments(parser)
+    out = tmp_path / "r.json"
+    args = parser.parse_args(
+        [
+            "--dofs",
+            "2",
+            "3",
+            "--seeds",
+            "2",
+            "--updates",
+            "3",
+            "--json",
+            str(out),
+            "--out",
+            str(tmp_path),
+            "--quiet",
+        ]
+    )
+    assert bench.run(args) == 0
+    data = json.loads(out.read_text())
+    assert [r["dofs"] for r in data["results"]] == [2, 3]
+    r = data["results"][0]
+    for key in ("algo", "dofs", "seeds", "final_cost_mean", "final_cost_std", "rollouts", "curves"):
+        assert key in r
+    assert r["algo"] == "pi2" and r["seeds"] == 2 and r["rollouts"] == 20
+    assert len(r["curves"]) == 2 and len(r["curves"][0]) == 4
+    assert (tmp_path / "viapoint_learning_curves.png").stat().st_size > 0
+    assert (tmp_path / "viapoint_paths.png").stat().st_size > 0
+    assert bench.run(parser.parse_args(["--algo", "nope"])) == 2
+
+
+def test_updates_to_within():
+    from pi2_ros.bench.viapoint import updates_to_within
+
+    assert updates_to_within([10.0, 5.0, 1.2, 0.97, 1.0]) == 3
+    assert updates_to_within([1.0, 1.0]) == 0

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from pi2_ros.core.exploration import Exploration
-from pi2_ros.core.pi2 import control_costs, projected_noise, validate_costs
+from pi2_ros.core.pi2 import rollout_control_costs, validate_costs
 from pi2_ros.core.task import Executor, RolloutRequest, RolloutResult, Task
 from pi2_ros.core.updaters import RolloutBatch, Updater, UpdateResult
 
@@ -201,8 +201,7 @@ def rollout_total_costs(
 ) -> np.ndarray:
     """Total cost phi_N + sum_t q_t + sum_t 0.5 (theta + M eps_t)^T R (theta + M eps_t) per roll-out, (K,)."""
     q, phi = validate_costs(state_costs, terminal_costs)
-    m_eps, _ = projected_noise(eps, basis, control_weights)
-    return phi + q.sum(axis=1) + control_costs(theta, m_eps, control_weights).sum(axis=1)
+    return phi + q.sum(axis=1) + rollout_control_costs(theta, eps, basis, control_weights).sum(axis=1)
 
 
 class Learner:

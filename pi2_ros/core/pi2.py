@@ -28,7 +28,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["PI2Result", "control_costs", "pi2_update", "projected_noise", "validate_costs"]
+__all__ = [
+    "PI2Result",
+    "control_costs",
+    "pi2_update",
+    "projected_noise",
+    "rollout_control_costs",
+    "validate_costs",
+]
 
 
 @dataclass
@@ -39,13 +46,20 @@ class PI2Result:
         delta_theta: (D, B) the update of step 4.
         probabilities: (K, N) P(tau_i,k) of eq. (22); each column sums to 1.
         cost_to_go: (K, N) S(tau_i,k) of step 2.2 (in the caller's units).
-        projected_noise: (K, N, D, B) M_t eps_t.
+        coefficients: (K, N, D) c such that M_t eps_t = c R^-1 g_t (0 where M_t is undefined).
+        r_inv_basis: (N, D, B) R^-1 g_t.
     """
 
     delta_theta: np.ndarray
     probabilities: np.ndarray
     cost_to_go: np.ndarray
-    projected_noise: np.ndarray
+    coefficients: np.ndarray
+    r_inv_basis: np.ndarray
+
+    @property
+    def projected_noise(self) -> np.ndarray:
+        """M_t eps_t, (K, N, D, B) (built on demand: the update itself never needs the full array)."""
+        return self.coefficients[..., None] * self.r_inv_basis[None]
 
 
 def validate_costs(state_costs: np.ndarray, terminal_costs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -94,17 +108,26 @@ def projected_noise(
     Returns:
         (m_eps (K, N, D, B), valid (N, D) bool -- where M_t is defined).
     """
+    coef, r_inv_g, _, valid = _projection(eps, basis, control_weights, rel_tol)
+    return coef[..., None] * r_inv_g[None], valid
+
+
+def _projection(
+    eps: np.ndarray, basis: np.ndarray, control_weights: np.ndarray, rel_tol: float = 1e-12
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """M_t eps_t in factored form: (coef (K, N, D), R^-1 g (N, D, B), g^T R^-1 g (N, D), valid (N, D))."""
     g = np.asarray(basis, dtype=float)
-    _, n_d, n_b = g.shape
+    n, n_d, n_b = g.shape
     r_inv = 1.0 / _r_diagonal(control_weights, n_d, n_b)
     r_inv_g = r_inv[None] * g
     denom = np.einsum("ndb,ndb->nd", g, r_inv_g)
     top = denom.max(initial=0.0)
     valid = denom > rel_tol * top if top > 0 else np.zeros(denom.shape, dtype=bool)
-    # Scalar projection (g^T eps) / (g^T R^-1 g) per (k, t, dof); M eps = that times R^-1 g.
-    coef = np.einsum("ndb,kndb->knd", g, eps) / np.where(valid, denom, 1.0)[None]
-    coef *= valid[None]
-    return coef[..., None] * r_inv_g[None], valid
+    # M eps = R^-1 g (g^T eps) / (g^T R^-1 g): a scalar per (k, t, dof) times R^-1 g.
+    k = eps.shape[0]
+    g_eps = np.einsum("kib,ib->ki", eps.reshape(k, n * n_d, n_b), g.reshape(n * n_d, n_b))
+    coef = g_eps.reshape(k, n, n_d) * (valid / np.where(valid, denom, 1.0))[None]
+    return coef, r_inv_g, denom * valid, valid
 
 
 def control_costs(theta: np.ndarray, m_eps: np.ndarray, control_weights: np.ndarray) -> np.ndarray:
@@ -112,10 +135,36 @@ def control_costs(theta: np.ndarray, m_eps: np.ndarray, control_weights: np.ndar
     theta = np.asarray(theta, dtype=float)
     r = _r_diagonal(control_weights, *theta.shape)
     # Expanded so no (K, N, D, B) temporary beyond m_eps itself is needed.
+    k, n = m_eps.shape[:2]
+    flat = m_eps.reshape(k * n, -1)
     base = np.sum(r * theta * theta)
-    cross = np.einsum("kndb,db->kn", m_eps, r * theta)
-    quad = np.einsum("kndb,kndb,db->kn", m_eps, m_eps, r, optimize=True)
-    return 0.5 * (base + 2.0 * cross + quad)
+    cross = flat @ (r * theta).ravel()
+    quad = np.einsum("ij,ij->i", flat * r.ravel(), flat)
+    return 0.5 * (base + 2.0 * cross + quad).reshape(k, n)
+
+
+def _factored_control_costs(
+    theta: np.ndarray, coef: np.ndarray, basis: np.ndarray, denom: np.ndarray, control_weights: np.ndarray
+) -> np.ndarray:
+    # 0.5 (theta + M eps)^T R (theta + M eps) with M eps = coef R^-1 g: R cancels against R^-1, leaving
+    # theta^T R theta + 2 coef g^T theta + coef^2 g^T R^-1 g -- no (K, N, D, B) array needed.
+    r = _r_diagonal(control_weights, *theta.shape)
+    g_theta = np.einsum("ndb,db->nd", basis, theta)
+    return 0.5 * (
+        np.sum(r * theta * theta)
+        + 2.0 * np.einsum("knd,nd->kn", coef, g_theta)
+        + np.einsum("knd,knd,nd->kn", coef, coef, denom)
+    )
+
+
+def rollout_control_costs(
+    theta: np.ndarray, eps: np.ndarray, basis: np.ndarray, control_weights: np.ndarray
+) -> np.ndarray:
+    """0.5 (theta + M_t eps_t)^T R (theta + M_t eps_t), (K, N), for eps (K, N, D, B) and g_t (N, D, B)."""
+    theta = np.asarray(theta, dtype=float)
+    basis = np.asarray(basis, dtype=float)
+    coef, _, denom, _ = _projection(np.asarray(eps, dtype=float), basis, control_weights)
+    return _factored_control_costs(theta, coef, basis, denom, control_weights)
 
 
 def pi2_update(
@@ -170,8 +219,8 @@ def pi2_update(
     if not np.isfinite(c) or c <= 0:
         raise ValueError(f"c must be finite and > 0, got {c!r}")
 
-    m_eps, valid = projected_noise(eps, basis, control_weights)
-    ctrl = control_costs(theta, m_eps, control_weights)
+    coef, r_inv_g, denom, valid = _projection(eps, basis, control_weights)
+    ctrl = _factored_control_costs(theta, coef, basis, denom, control_weights)
 
     # Scale all costs by one positive factor: P is invariant to it and S cannot overflow.
     scale = max(np.abs(q).max(initial=0.0), np.abs(phi).max(initial=0.0), np.abs(ctrl).max(initial=0.0))
@@ -191,10 +240,12 @@ def pi2_update(
     expo = np.where(flat, 1.0, expo)
     p = expo / expo.sum(axis=0, keepdims=True)
 
-    dtheta_t = np.einsum("kn,kndb->ndb", p, m_eps)
+    dtheta_t = np.einsum("kn,knd->nd", p, coef)[..., None] * r_inv_g
     time_w = (n - np.arange(n, dtype=float)) if time_weighting else np.ones(n)
     weights = time_w[:, None, None] * w * valid[:, :, None]
     wsum = weights.sum(axis=0)
     num = np.einsum("ndb,ndb->db", weights, dtheta_t)
     delta = np.where(wsum > 0, num / np.where(wsum > 0, wsum, 1.0), 0.0)
-    return PI2Result(delta_theta=delta, probabilities=p, cost_to_go=s * scale, projected_noise=m_eps)
+    return PI2Result(
+        delta_theta=delta, probabilities=p, cost_to_go=s * scale, coefficients=coef, r_inv_basis=r_inv_g
+    )
