@@ -600,6 +600,7 @@ class HardwareExecutorNode(Node):
     def _return_to_start(self, start: np.ndarray) -> bool:
         """Bring the robot to ``start`` (True if it had to move); Refused if too far or not reached."""
         p = self.p
+        self._wait_at_rest()
         latest = self._latest()
         assert latest is not None
         q = latest[1]
@@ -623,7 +624,7 @@ class HardwareExecutorNode(Node):
             self._joint_state_problem()
             latest = self._latest()
             err = np.abs(latest[1] - start)
-            speed = 0.0 if latest[2] is None else float(np.max(np.abs(latest[2])))
+            speed = self._speed()
             if err.max() <= p["start_tolerance"] and speed <= p["start_velocity_tolerance"]:
                 return moved
             if time.monotonic() > deadline:
@@ -632,6 +633,32 @@ class HardwareExecutorNode(Node):
                               f"{p['start_timeout']} s: "
                               f"joint '{self.joints[j]}' is {err[j]:.4f} rad off (start_tolerance "
                               f"{p['start_tolerance']} rad), speed {speed:.4f} rad/s")
+            time.sleep(0.01)
+
+    def _speed(self) -> float:
+        """Largest measured joint speed: JointState.velocity, else the last two positions' difference."""
+        with self._lock:
+            last = list(self._samples)[-2:]
+        if not last:
+            return 0.0
+        if last[-1][2] is not None:
+            return float(np.max(np.abs(last[-1][2])))
+        if len(last) < 2 or last[1][0] <= last[0][0]:
+            return 0.0
+        return float(np.max(np.abs(last[1][1] - last[0][1])) / (last[1][0] - last[0][0]))
+
+    def _wait_at_rest(self) -> None:
+        """Wait until the robot has stopped (e.g. after a hold) before planning a move from where it is."""
+        deadline = time.monotonic() + self.p["start_timeout"]
+        while (speed := self._speed()) > self.p["start_velocity_tolerance"]:
+            if self._abort.is_set():
+                raise Failed(f"aborted while waiting for the robot to stop ({self._disarm_reason})")
+            self._joint_state_problem()
+            if time.monotonic() > deadline:
+                raise Refused(f"the robot did not come to rest within start_timeout "
+                              f"{self.p['start_timeout']} s "
+                              f"(speed {speed:.4f} rad/s > start_velocity_tolerance "
+                              f"{self.p['start_velocity_tolerance']} rad/s)")
             time.sleep(0.01)
 
     def _await_confirmation(self, job: _Job) -> None:

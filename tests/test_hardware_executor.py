@@ -438,3 +438,49 @@ def test_missing_stale_and_incomplete_joint_states_are_refused(tmp_path, operato
         assert operator.trajectories == []
     finally:
         _stop_all(executor)
+
+
+def test_cost_is_measured_and_tracking_error_stops(tmp_path, operator):
+    """With a lagging robot the result reports what the robot did, not what was commanded; a lag too large
+    for the tracking tolerance stops the roll-out (hold, FAILED)."""
+    lag = 0.03
+    robot = _node_process("fake_robot", "pi2_ros.fake_robot", tmp_path, f"lag:={lag}")
+    executor = _node_process("hardware_executor", "pi2_ros.hardware_executor", tmp_path,
+                             "tracking_tolerance:=0.1", "return_velocity:=2.0", "return_min_duration:=0.3")
+    try:
+        operator.wait_for_executor(executor, robot)
+        # The 0.5 s roll-out peaks at ~5.7 rad/s: a 30 ms lag is ~0.17 rad behind, beyond 0.1 rad.
+        msg, _, _ = _request(PARAMS_2DOF, 0)
+        operator.send(msg)
+        r = operator.result(0)
+        assert r.status == FAILED and "tracking error of joint 'joint2'" in r.message, r.message
+        assert operator.spin_until(lambda: len(operator.trajectories) == 2, 2)
+        assert len(operator.trajectories[1].points) == 1  # the hold
+
+        # A 2 s roll-out (peak ~1.4 rad/s, ~0.04 rad behind) runs; its cost is the lagging robot's.
+        slow = {"n_dofs": 2, "duration": 2.0}
+        msg, core, task = _request(slow, 1, return_trajectory=True)
+        operator.send(msg)
+        r = operator.result(1)
+        assert r.status == OK, r.message
+        values = dict(zip(r.measurement_names, r.measurement_values, strict=True))
+        assert 0.02 < values["hw_max_tracking_error"] < 0.1
+        commanded = task.simulate(core.parameters())
+        measured = np.asarray(r.trajectory).reshape(commanded.y.shape)
+        speed = np.abs(commanded.yd).max(axis=0)
+        behind = np.abs(measured - commanded.y).max(axis=0)
+        assert np.all(behind > 0.5 * speed * lag), (behind, speed * lag)  # about speed * lag behind
+        assert np.all(behind < 1.5 * speed * lag), (behind, speed * lag)
+        sim = run_rollout(task, core)
+        assert abs(values["via_error"] - sim.measurements["via_error"]) > 1e-3
+        # ... and it is the cost of the measured trajectory (the task's own cost of those states).
+        via = task.via_index
+        assert abs(r.state_costs[via] - sim.state_costs[via]) > 1e-3 * sim.state_costs[via]
+        # ... and exactly the task's cost of the returned measured positions (q_1 .. q_{N-2} need no more).
+        held = np.vstack([measured, measured[-1:]])
+        y, yd, ydd = measured_derivatives(held, task.dmp_config.dt, np.zeros(2))
+        states = type(commanded)(t=commanded.t, y=y, yd=yd, ydd=ydd, forcing=commanded.forcing, x=commanded.x)
+        np.testing.assert_allclose(np.asarray(r.state_costs)[1:-1], task.cost(states).state_costs[1:-1],
+                                   rtol=1e-9, atol=1e-9)
+    finally:
+        _stop_all(executor, robot)
