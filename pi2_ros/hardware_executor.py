@@ -542,17 +542,22 @@ class HardwareExecutorNode(Node):
         return m
 
     def _send_hold(self) -> None:
+        """Hold at the latest measured position: one point, zero velocity, ``hold_time`` from now."""
         latest = self._latest()
-        if latest is None:
-            # Nothing measured: an empty trajectory makes a JointTrajectoryController hold where it is.
-            self._command.publish(JointTrajectory(joint_names=self.joints))
-            return
-        hold = latest[1][None, :]
-        self._command.publish(self._trajectory_msg(np.array([self.p["hold_time"]]), hold,
-                                                   np.zeros_like(hold), 0.0))
+        try:
+            if latest is None:
+                # Nothing measured: an empty trajectory makes a JointTrajectoryController hold where it is.
+                self._command.publish(JointTrajectory(joint_names=self.joints))
+                return
+            hold = latest[1][None, :]
+            self._command.publish(self._trajectory_msg(np.array([self.p["hold_time"]]), hold,
+                                                       np.zeros_like(hold), 0.0))
+        except Exception as exc:  # e.g. the context is already shut down (Ctrl-C): say so, do not crash
+            self.get_logger().error(f"could not send the hold trajectory: {exc!r}")
 
-    def _move(self, t: np.ndarray, y: np.ndarray, yd: np.ndarray, what: str) -> tuple[float, float]:
-        """Send one trajectory and watch it until its end plus ``settle_time``.
+    def _move(self, t: np.ndarray, y: np.ndarray, yd: np.ndarray, what: str,
+              tail: float = 0.0) -> tuple[float, float]:
+        """Send one trajectory and watch it until its end plus ``max(settle_time, tail)``.
 
         Returns (start time, max tracking error). Raises Failed (after sending a hold) on abort, joint states
         lost, tracking error beyond tolerance.
@@ -564,7 +569,7 @@ class HardwareExecutorNode(Node):
         t0 = stamp if stamp > 0 else self._now()
         self._moving = True
         self._command.publish(msg)
-        end = t0 + t[-1] + p["settle_time"]
+        end = t0 + t[-1] + max(p["settle_time"], tail)
         worst = 0.0
         try:
             while True:
@@ -674,7 +679,7 @@ class HardwareExecutorNode(Node):
             deadline = time.monotonic() + timeout
             while not self._confirm.wait(0.01):
                 if self._abort.is_set():
-                    raise Refused(f"aborted while waiting for confirmation ({self._disarm_reason})")
+                    raise Failed(f"aborted while waiting for confirmation ({self._disarm_reason})")
                 if time.monotonic() > deadline:
                     raise Refused(f"no operator confirmation on {self.get_fully_qualified_name()}/confirm "
                                   f"within confirm_timeout {timeout} s")
@@ -734,10 +739,11 @@ class HardwareExecutorNode(Node):
                 self._return_to_start(context.start)
             self._joint_state_problem()
             if self._abort.is_set():
-                raise Refused(f"aborted before the roll-out started ({self._disarm_reason})")
+                raise Failed(f"aborted before the roll-out started ({self._disarm_reason})")
             latest = self._latest()
             start_error = float(np.max(np.abs(latest[1] - context.start)))
-            t0, worst = self._move(fine.t, fine.y, fine.yd, "the roll-out")
+            # Record at least 1.5 DMP steps past the end: the cost needs the sample at t_N = T + dt.
+            t0, worst = self._move(fine.t, fine.y, fine.yd, "the roll-out", tail=1.5 * context.dmp.config.dt)
         except Refused as exc:
             self._refuse(m, str(exc))
             return
