@@ -23,6 +23,10 @@ from pi2_ros.recording.types import msgdef, msgtype_of, qos_to_rosbags, topic_qo
 
 __all__ = ["BagExistsError", "BagRecorder"]
 
+#: Types whose definitions are loaded when the bag is created (others are loaded when first recorded).
+PRELOAD = ("pi2_msgs/msg/RunInfo", "pi2_msgs/msg/RolloutRequest", "pi2_msgs/msg/RolloutResult",
+           "pi2_msgs/msg/PolicyUpdate")
+
 
 class BagExistsError(ParameterError):
     """The bag folder exists already (a recorder never overwrites a bag)."""
@@ -41,6 +45,7 @@ class BagRecorder:
     """
 
     def __init__(self, path: Path, fsync: bool = False) -> None:
+        from rclpy.serialization import serialize_message  # noqa: F401 -- imported once, here
         from rosbags.rosbag2 import StoragePlugin, Writer
 
         t0 = time.perf_counter()
@@ -55,8 +60,14 @@ class BagRecorder:
         self._last_ns = 0
         self.custom_data: dict[str, str] = {}
         self.counts: dict[str, int] = {}
-        #: seconds spent inside this recorder (creating, serializing, writing, flushing, closing).
-        self.busy_seconds = time.perf_counter() - t0
+        for name in PRELOAD:  # message definitions and hashes now, not at the first message of a trial
+            msgdef(name)
+        #: seconds spent creating the bag and loading the message definitions (before any message).
+        self.setup_seconds = time.perf_counter() - t0
+        #: seconds spent inside record / end_trial / close (serializing, writing, closing chunks, flushing).
+        self.busy_seconds = 0.0
+        #: the same, as CPU time of the recording thread (what recording costs without preemption noise).
+        self.busy_cpu_seconds = 0.0
 
     @property
     def mcap_path(self) -> Path:
@@ -71,28 +82,31 @@ class BagRecorder:
             topic, msgtype, msgdef=text, rihs01=rihs01, serialization_format="cdr",
             offered_qos_profiles=[qos_to_rosbags(profile)] if profile is not None else [],
         )
-        self._connections[topic] = conn
         return conn
 
     def record(self, topic: str, message: Any) -> None:
         """Append ``message`` (any rclpy message object) on ``topic``, stamped with the current time."""
         from rclpy.serialization import serialize_message
 
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         if self._writer.storage is None:
             raise RuntimeError(f"bag {self.path} is closed")
-        conn = self._connections.get(topic) or self._connection(topic, message)
-        if conn.msgtype != msgtype_of(message):
+        found = self._connections.get(topic)
+        if found is None:
+            found = self._connections[topic] = (self._connection(topic, message), type(message))
+        conn, cls = found
+        if type(message) is not cls:
             raise TypeError(f"topic {topic} is recorded as {conn.msgtype}, got a {msgtype_of(message)}")
         stamp = max(time.time_ns(), self._last_ns + 1)  # strictly increasing: readers sort by time
         self._last_ns = stamp
         self._writer.write(conn, stamp, serialize_message(message))
         self.counts[topic] = self.counts.get(topic, 0) + 1
         self.busy_seconds += time.perf_counter() - t0
+        self.busy_cpu_seconds += time.thread_time() - c0
 
     def end_trial(self) -> None:
         """Make everything recorded so far durable: close the MCAP chunk and flush the file."""
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         storage = self._writer.storage
         if storage is None:
             return
@@ -105,16 +119,20 @@ class BagRecorder:
         if self.fsync:
             os.fsync(storage.bio.fileno())
         self.busy_seconds += time.perf_counter() - t0
+        self.busy_cpu_seconds += time.thread_time() - c0
 
     def close(self) -> None:
         """Finish the bag: summary, footer, metadata.yaml. Idempotent."""
         if self._writer.storage is None:
             return
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         for key, value in self.custom_data.items():
             self._writer.set_custom_data(key, value)
         self.busy_seconds += time.perf_counter() - t0
+        self.busy_cpu_seconds += time.thread_time() - c0
         self._writer.set_custom_data("pi2.recording_seconds", f"{self.busy_seconds:.6f}")
+        self._writer.set_custom_data("pi2.recording_cpu_seconds", f"{self.busy_cpu_seconds:.6f}")
+        self._writer.set_custom_data("pi2.recording_setup_seconds", f"{self.setup_seconds:.6f}")
         self._writer.close()
 
     def __enter__(self) -> BagRecorder:
