@@ -79,6 +79,8 @@ class ViaPointConfig:
         acc_term: "acceleration" (xi'') or "forcing" (the DMP forcing term) in the 0.1 f^2 cost.
         scale_by_dt: multiply every cost term by dt (Table I caption; the paper's scale).
         fit_method: DMP fit ("lwr" as Schaal's dcp.m, or "lstsq").
+        theta_units: "forcing" (dcp.m, s = 1 at fit time; the paper's scale) or "normalised" (raw g - y0 in
+            g_t, theta amplitude-free; the cost then no longer falls with d).
         tau: DMP time constant [s]; None = 2 * duration (dcp.m).
     """
 
@@ -94,6 +96,7 @@ class ViaPointConfig:
     acc_term: str = "acceleration"
     scale_by_dt: bool = True
     fit_method: str = "lwr"
+    theta_units: str = "forcing"
     tau: float | None = None
 
     def __post_init__(self) -> None:
@@ -121,7 +124,7 @@ class ViaPointTask(Task):
         self._dmp = DMP(self.dmp_config)
         y, yd, ydd = min_jerk(self.start, self.goal, cfg.duration, cfg.dt)
         self.demonstration = y
-        self._theta0 = self._dmp.fit(y, yd, ydd, method=cfg.fit_method)
+        self._theta0 = self._dmp.fit(y, yd, ydd, method=cfg.fit_method, theta_units=cfg.theta_units)
         a = np.arange(cfg.n_dofs, 0, -1, dtype=float)
         self.joint_weights = a / a.sum()
         self.time_scale = cfg.dt if cfg.scale_by_dt else 1.0

@@ -77,6 +77,19 @@ def test_amplitude_factor_is_one_at_fit_time_and_scales_theta_units():
     assert np.allclose(tr2.y, 2 * tr1.y)
 
 
+def test_normalised_theta_units_give_the_same_movement():
+    y0, g = np.zeros(2), np.array([0.5, 2.0])
+    demo = min_jerk(y0, g, 0.5, 0.01)
+    a, b = make(), make()
+    th_f = a.fit(*demo)
+    th_n = b.fit(*demo, theta_units="normalised")
+    assert np.allclose(th_n * (g - y0)[:, None], th_f)
+    assert np.allclose(b.fit_amplitude, 1.0)
+    assert np.allclose(a.integrate(th_f, y0, g).y, b.integrate(th_n, y0, g).y)
+    with pytest.raises(ValueError, match="theta_units"):
+        b.fit(*demo, theta_units="radians")
+
+
 def test_start_equals_goal_does_not_break():
     dmp = make(n_dofs=2)
     y0 = np.array([0.2, 0.2])

@@ -83,6 +83,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     t.add_argument("--no-dt-scale", action="store_true", help="sum r_t per step (costs 1/dt times larger)")
     t.add_argument("--acc-term", choices=["acceleration", "forcing"], default="acceleration")
     t.add_argument("--fit", choices=["lwr", "lstsq"], default="lwr", help="DMP fit of the min-jerk demo")
+    t.add_argument(
+        "--theta-units",
+        choices=["forcing", "normalised"],
+        default="forcing",
+        help="forcing: dcp.m, s = (g-y0)/(g_fit-y0_fit); normalised: raw (g-y0) in g_t",
+    )
 
 
 def updates_to_within(curve: np.ndarray, rel: float = 0.05) -> int:
@@ -103,6 +109,7 @@ def _task_params(args: argparse.Namespace, n_dofs: int) -> dict[str, Any]:
         "scale_by_dt": not args.no_dt_scale,
         "acc_term": args.acc_term,
         "fit_method": args.fit,
+        "theta_units": args.theta_units,
     }
 
 

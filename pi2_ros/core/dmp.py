@@ -277,6 +277,7 @@ class DMP:
         ydd: np.ndarray | None = None,
         method: str = "lwr",
         regularisation: float = 1e-10,
+        theta_units: str = "forcing",
     ) -> np.ndarray:
         """Fit theta to a demonstration sampled on this DMP's time grid; sets ``fit_amplitude``.
 
@@ -289,9 +290,12 @@ class DMP:
             method: "lwr" -- locally weighted regression per basis function, as Schaal's dcp.m
                 (w_m = sum psi_m x f / sum psi_m x^2); "lstsq" -- global least squares on g_t.
             regularisation: ridge term keeping the regression defined for inactive bases.
+            theta_units: "forcing" (default, dcp.m): s = 1 at fit time, theta grows with the amplitude;
+                "normalised": s = g - y0 (the raw factor of eq. 21; ``fit_amplitude`` is set to 1), theta is
+                amplitude-free.  DOFs with g_fit == y0_fit keep forcing units (s = 1) either way.
 
         Returns:
-            theta, (n_dofs, n_bases), in forcing-term units.
+            theta, (n_dofs, n_bases).
         """
         cfg = self.config
         n, n_d = cfg.n_steps, cfg.n_dofs
@@ -320,7 +324,15 @@ class DMP:
             theta = np.linalg.solve(lhs, a.T @ f_target).T
         else:
             raise ValueError(f"DMP.fit: method must be 'lwr' or 'lstsq', got {method!r}")
-        self.fit_amplitude = goal - y0
+        amp = goal - y0
+        if theta_units == "forcing":
+            self.fit_amplitude = amp
+        elif theta_units == "normalised":
+            moving = np.abs(amp) > 1e-12
+            theta = np.where(moving[:, None], theta / np.where(moving, amp, 1.0)[:, None], theta)
+            self.fit_amplitude = np.where(moving, 1.0, np.nan)
+        else:
+            raise ValueError(f"DMP.fit: theta_units must be 'forcing' or 'normalised', got {theta_units!r}")
         return np.ascontiguousarray(theta)
 
     def _check_endpoints(self, y0: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
