@@ -92,6 +92,7 @@ class RosExecutorPool:
         node.create_subscription(ExecutorStatus, STATUS, self._on_status, STATUS_QOS)
         self._warned_versions: set[str] = set()
         self.reissues = 0
+        self.served: dict[str, int] = {}  # accepted results per executor
 
     # --- executors ----------------------------------------------------------------------------------
 
@@ -210,6 +211,7 @@ class RosExecutorPool:
                         self._retry(i, p, f"{result.status} on {m.executor_id}: {result.message}")
                     continue
                 results[i] = result
+                self.served[m.executor_id] = self.served.get(m.executor_id, 0) + 1
                 if p.executor_id in self.peers:
                     self.peers[p.executor_id].outstanding.discard(i)
                 del pending[i]

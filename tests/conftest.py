@@ -28,7 +28,22 @@ SHM = Path("/dev/shm")
 
 
 def _shm_segments() -> set[str]:
-    return {p.name for p in SHM.glob("fastrtps_*")} if SHM.is_dir() else set()
+    """Fast DDS segments in /dev/shm, by base name (a segment's ``_el`` lock file counts as the segment)."""
+    return {p.name.removesuffix("_el") for p in SHM.glob("fastrtps_*")} if SHM.is_dir() else set()
+
+
+def _mapped_shm() -> set[str]:
+    """Fast DDS segments some live process has mapped (another test run's, or one of ours still alive)."""
+    mapped = set()
+    for maps in Path("/proc").glob("[0-9]*/maps"):
+        try:
+            text = maps.read_text()
+        except OSError:
+            continue
+        for line in text.splitlines():
+            if "/dev/shm/fastrtps_" in line:
+                mapped.add(line.rsplit("/", 1)[1].split()[0])
+    return mapped
 
 
 def _children() -> list[int]:
@@ -45,17 +60,43 @@ def _children() -> list[int]:
     return found
 
 
+def remove_unmapped_segments(names: set[str]) -> set[str]:
+    """Delete the given Fast DDS segments (and their mutexes) that no live process maps; returns them.
+
+    For tests that SIGKILL a process on purpose: ``fastdds shm clean`` removes the dead process's lock
+    files but was seen here to leave ``fastrtps_port*`` segments behind.
+    """
+    removed = names - _mapped_shm()
+    for name in removed:
+        for path in (SHM / name, SHM / f"{name}_el", SHM / f"sem.{name}_mutex"):
+            path.unlink(missing_ok=True)
+    return removed
+
+
+@pytest.fixture
+def after_sigkill():
+    """Use in a test that SIGKILLs a node: afterwards, clean what the killed process left in /dev/shm."""
+    before = _shm_segments()
+    yield
+    import subprocess
+
+    fastdds = Path(sys.prefix) / "bin" / "fastdds"
+    subprocess.run([str(fastdds), "shm", "clean"], capture_output=True, timeout=60)
+    remove_unmapped_segments(_shm_segments() - before)
+
+
 @pytest.fixture(autouse=True)
 def no_leftovers():
     """Fail a test that leaves a child process or a new Fast DDS shared-memory segment behind."""
     shm_before = _shm_segments()
     yield
     left = _children()
-    new_shm = _shm_segments() - shm_before
-    # rclpy contexts of this process are shut down by the fixtures that made them; anything still held
-    # by a live process of ours or a stale segment of a killed one is a leak.
     assert not left, f"test left child processes running: {left}"
-    assert not new_shm, f"test left Fast DDS shared-memory segments in /dev/shm: {sorted(new_shm)}"
+    # With no child of ours alive, a new segment that no live process maps is one our processes left
+    # behind (a segment mapped by a live process belongs to a concurrent run on this machine).
+    new_shm = _shm_segments() - shm_before
+    leaked = new_shm - _mapped_shm() if new_shm else set()
+    assert not leaked, f"test left Fast DDS shared-memory segments in /dev/shm: {sorted(leaked)}"
 
 
 @pytest.fixture

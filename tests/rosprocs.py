@@ -1,0 +1,40 @@
+"""Starting the project's nodes as separate processes in tests (the same entry points ros2 run uses)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from pi2_ros.processes import NodeProcess
+
+ENTRY = {
+    "learner": "pi2_ros.learner_node:main",
+    "arm_sim": "pi2_sim.executor_node:main_arm",
+    "dog_sim": "pi2_sim.executor_node:main_dog",
+    "hardware_executor": "pi2_ros.hardware_executor:main",
+}
+
+
+def node_argv(entry: str, ros_args: list[str]) -> list[str]:
+    module, func = ENTRY[entry].split(":")
+    code = f"import sys; from {module} import {func}; sys.exit({func}())"
+    return [sys.executable, "-c", code, "--ros-args", *ros_args]
+
+
+def start_executor(tmp_path: Path, executor_id: str, entry: str = "arm_sim") -> NodeProcess:
+    argv = node_argv(entry, ["-p", f"executor_id:={executor_id}", "-p", "heartbeat_period:=0.2"])
+    return NodeProcess(executor_id, argv, log_path=tmp_path / f"{executor_id}.log")
+
+
+def write_learner_params(path: Path, **params: Any) -> Path:
+    path.write_text(yaml.safe_dump({"pi2_learner": {"ros__parameters": params}}))
+    return path
+
+
+def start_learner(tmp_path: Path, name: str = "learner", **params: Any) -> NodeProcess:
+    params_file = write_learner_params(tmp_path / f"{name}.yaml", **params)
+    return NodeProcess(name, node_argv("learner", ["--params-file", str(params_file)]),
+                       log_path=tmp_path / f"{name}.log")

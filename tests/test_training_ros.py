@@ -1,0 +1,216 @@
+"""Training over ROS: separate learner and executor processes, real DDS, the real via-point task."""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+from rclpy.node import Node  # noqa: E402
+from rosprocs import start_executor, start_learner  # noqa: E402
+
+from pi2_msgs.msg import PolicyUpdate, RolloutRequest, RolloutResult  # noqa: E402
+from pi2_ros.contract import CONTRACT_VERSION, RequestContext, request_to_msg  # noqa: E402
+from pi2_ros.core.executors import SerialExecutor  # noqa: E402
+from pi2_ros.core.task import RolloutRequest as CoreRequest  # noqa: E402
+from pi2_ros.learner_node import default_parameters, run_config_from_parameters  # noqa: E402
+from pi2_ros.processes import NodeProcess  # noqa: E402
+from pi2_ros.run_config import build_learner  # noqa: E402
+from pi2_ros.topics import REQUESTS, RESULTS, UPDATES, UPDATES_QOS, WORK_QOS  # noqa: E402
+from pi2_sim.tasks import make_task  # noqa: E402
+
+NODES = Path(__file__).parent / "nodes"
+RUN = {"task": "viapoint", "task_params": '{"n_dofs": 2}', "seed": 3, "n_updates": 8, "run_id": "t",
+       "sigma": 20.0, "heartbeat_timeout": 1.0, "executor_wait": 30.0}
+
+
+def in_process_curve(**params) -> tuple[list[float], np.ndarray]:
+    config = run_config_from_parameters({**default_parameters(), **params})
+    task = make_task(config.task, config.task_params)
+    learner = build_learner(config, task, SerialExecutor(task))
+    curve = learner.learn()
+    return curve, learner.theta
+
+
+class Watcher:
+    """An in-process node that records the policy updates, requests and results on the graph."""
+
+    def __init__(self, context) -> None:
+        self.node = Node("pi2_test_watcher", context=context)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.updates: list[PolicyUpdate] = []
+        self.requests: list[RolloutRequest] = []
+        self.results: list[RolloutResult] = []
+        self.node.create_subscription(PolicyUpdate, UPDATES, self.updates.append, UPDATES_QOS)
+        self.node.create_subscription(RolloutRequest, REQUESTS, self.requests.append, WORK_QOS)
+        self.node.create_subscription(RolloutResult, RESULTS, self.results.append, WORK_QOS)
+
+    def spin_until(self, condition, timeout: float, what: str, procs=()) -> None:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if condition():
+                return
+            self.executor.spin_once(timeout_sec=0.02)
+        logs = "\n".join(f"--- {p.name}:\n{p.output()[-3000:]}" for p in procs)
+        raise AssertionError(f"timed out waiting for {what}\n{logs}")
+
+    def matched(self, topic: str) -> bool:
+        return self.node.count_publishers(topic) >= 1
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+@pytest.fixture
+def watcher(ros_context):
+    w = Watcher(ros_context)
+    yield w
+    w.close()
+
+
+@pytest.fixture
+def procs():
+    started: list[NodeProcess] = []
+    yield started
+    for p in started:
+        p.stop()
+
+
+def _wait_learner(watcher, learner, procs, timeout=120) -> int:
+    watcher.spin_until(lambda: not learner.alive(), timeout, "the learner to finish", procs)
+    code = learner.wait()
+    # Drain what is still in flight to the watcher.
+    end = time.monotonic() + 0.5
+    while time.monotonic() < end:
+        watcher.executor.spin_once(timeout_sec=0.02)
+    return code
+
+
+def test_training_over_ros_with_two_executors_equals_in_process(tmp_path, watcher, procs):
+    learner = start_learner(tmp_path, **RUN, min_executors=2)
+    procs.append(learner)
+    watcher.spin_until(lambda: watcher.matched(UPDATES), 30, "the learner's update publisher", procs)
+    procs += [start_executor(tmp_path, "arm_a"), start_executor(tmp_path, "arm_b")]
+    assert _wait_learner(watcher, learner, procs) == 0, learner.output()
+    curve, theta = in_process_curve(**RUN)
+    got = [u.noiseless_cost for u in watcher.updates]
+    assert len(got) == RUN["n_updates"]
+    assert got == curve[1:], "over ROS the learning curve must be bit-identical to in-process"
+    assert np.array_equal(np.asarray(watcher.updates[-1].theta), theta.reshape(-1))
+    out = learner.output()
+    assert "done: 8 updates" in out
+    served = out.split("roll-outs per executor ")[1].splitlines()[0]
+    assert "'arm_a'" in served and "'arm_b'" in served, f"roll-outs not spread over both executors: {served}"
+
+
+def test_executor_killed_mid_update_changes_nothing(after_sigkill, tmp_path, watcher, procs):
+    params = {**RUN, "n_updates": 400}  # long enough (seconds) that the kill lands mid-run
+    learner = start_learner(tmp_path, **params, min_executors=2)
+    procs.append(learner)
+    watcher.spin_until(lambda: watcher.matched(UPDATES), 30, "the learner's update publisher", procs)
+    a, b = start_executor(tmp_path, "arm_a"), start_executor(tmp_path, "arm_b")
+    procs += [a, b]
+    watcher.spin_until(lambda: len(watcher.updates) >= 2, 60, "two updates", procs)
+    # Freeze A so that the next update's roll-outs sent to it are certainly outstanding, then kill it.
+    a.signal_group(signal.SIGSTOP)
+    sent_before = len(watcher.requests)
+    watcher.spin_until(
+        lambda: any(r.executor_id == "arm_a" for r in watcher.requests[sent_before:]), 30,
+        "a roll-out sent to the frozen executor", procs,
+    )
+    a.kill()
+    assert _wait_learner(watcher, learner, procs) == 0, learner.output()
+    curve, _ = in_process_curve(**params)
+    assert [u.noiseless_cost for u in watcher.updates] == curve[1:]
+    out = learner.output()
+    assert "arm_a is silent: considered dead" in out or "executor arm_a died" in out, out
+    # The frozen executor held roll-outs of an update when it was killed: they were reissued to arm_b.
+    reissued = [r for r in watcher.requests if r.attempt > 0]
+    assert reissued and all(r.executor_id == "arm_b" for r in reissued), [(r.update, r.rollout) for r in reissued]
+
+
+def test_new_executor_joins_mid_run_and_gets_work(tmp_path, watcher, procs):
+    learner = start_learner(tmp_path, **{**RUN, "n_updates": 100_000}, min_executors=1)
+    procs.append(learner)
+    procs.append(start_executor(tmp_path, "arm_a"))
+    watcher.spin_until(lambda: len(watcher.updates) >= 3, 60, "three updates", procs)
+    procs.append(start_executor(tmp_path, "arm_late"))
+    watcher.spin_until(lambda: any(r.executor_id == "arm_late" for r in watcher.results), 60,
+                       "a result from the late executor", procs)
+    assert "executor arm_late joined" in learner.output()
+    assert learner.stop() == 0
+
+
+def test_nan_costs_are_refused_and_reissued(tmp_path, watcher, procs):
+    params = {**RUN, "n_updates": 3}
+    learner = start_learner(tmp_path, **params, min_executors=2)
+    procs.append(learner)
+    watcher.spin_until(lambda: watcher.matched(UPDATES), 30, "the learner's update publisher", procs)
+    bad = NodeProcess("nan_executor", [sys.executable, str(NODES / "nan_executor.py")],
+                      log_path=tmp_path / "nan.log")
+    procs += [bad, start_executor(tmp_path, "arm_good")]
+    assert _wait_learner(watcher, learner, procs) == 0, learner.output()
+    assert "answered" in bad.output(), "the NaN executor never got work: the test proves nothing"
+    assert "state_costs holds a non-finite value (nan)" in learner.output()
+    curve, _ = in_process_curve(**params)
+    assert [u.noiseless_cost for u in watcher.updates] == curve[1:]
+
+
+def test_malformed_requests_are_refused_with_reasons_and_the_executor_keeps_serving(tmp_path, watcher, procs):
+    procs.append(start_executor(tmp_path, "arm_x"))
+    pub = watcher.node.create_publisher(RolloutRequest, REQUESTS, WORK_QOS)
+    watcher.spin_until(lambda: pub.get_subscription_count() >= 1 and watcher.matched(RESULTS), 30,
+                       "the executor", procs)
+    task = make_task("viapoint", {"n_dofs": 2})
+    n, d, b = task.dmp_config.n_steps, task.dmp_config.n_dofs, task.dmp_config.n_bases
+    ctx = RequestContext(task="viapoint", task_params={"n_dofs": 2}, dmp=task.dmp(), start=task.start,
+                         goal=task.goal, executor_id="arm_x")
+
+    def request(index: int, **changes) -> RolloutRequest:
+        theta = task.initial_theta()
+        m = request_to_msg(CoreRequest("bad", 0, index, theta, np.zeros((n, d, b))), ctx)
+        for k, v in changes.items():
+            setattr(m, k, v)
+        return m
+
+    nan_theta = task.initial_theta().reshape(-1)
+    nan_theta[3] = np.nan
+    cases = {
+        0: (request(0, theta=np.zeros(d * b + 1)), "theta has 21 values, expected n_dofs * n_bases"),
+        1: (request(1, theta=nan_theta), "theta holds a non-finite value"),
+        2: (request(2, task="juggling"), "unknown task 'juggling'"),
+        3: (request(3, contract_version=CONTRACT_VERSION + 1), f"contract version {CONTRACT_VERSION + 1}"),
+        4: (request(4, noise_start_steps=[0, 3], noise=np.ones(d * b)), "noise has 20 values"),
+        5: (request(5, task_params='{"n_dofs": 3}'), "request's DMP has n_dofs = 2, task 'viapoint' has 3"),
+    }
+    for m, _ in cases.values():
+        pub.publish(m)
+    pub.publish(request(6))
+    watcher.spin_until(lambda: len(watcher.results) >= len(cases) + 1, 30, "every answer", procs)
+    by_index = {r.rollout: r for r in watcher.results}
+    for index, (_, reason) in cases.items():
+        r = by_index[index]
+        assert r.status == RolloutResult.STATUS_REFUSED, (index, r.message)
+        assert reason in r.message, (index, r.message)
+    assert by_index[6].status == RolloutResult.STATUS_OK
+    assert len(by_index[6].state_costs) == n
+
+
+@pytest.mark.parametrize(
+    ("params", "named"),
+    [({"sigma": -1.0}, "sigma"), ({"n_reuse": 20, "n_rollouts": 10}, "n_reuse"),
+     ({"task": "juggling"}, "task"), ({"task_params": "[1, 2]"}, "task_params"),
+     ({"task_params": '{"n_links": 3}'}, "task_params")],
+)
+def test_bad_learner_parameters_stop_it_at_start_naming_the_parameter(tmp_path, params, named):
+    learner = start_learner(tmp_path, **{**RUN, **params})
+    code = learner.wait(60)
+    assert code == 2, learner.output()
+    assert f"parameter '{named}'" in learner.output() or f"({named}" in learner.output(), learner.output()
