@@ -27,7 +27,7 @@ from pi2_ros.executor_pool import ExecutorGone, RosExecutorPool
 from pi2_ros.node_main import run_node
 from pi2_ros.parameters import Param, ParameterError, declare_all
 from pi2_ros.run_config import RunConfig, build_learner
-from pi2_ros.topics import LATCHED_QOS, REQUESTS, RESULTS, RUN_INFO, UPDATES, WORK_QOS
+from pi2_ros.topics import LATCHED_QOS, REQUESTS, RESULTS, RUN_INFO, UPDATES, UPDATES_QOS
 from pi2_sim.tasks import TASKS, make_task
 
 PARAMS = [
@@ -62,6 +62,11 @@ PARAMS = [
 ]
 
 
+def default_parameters() -> dict[str, Any]:
+    """The learner's parameters at their defaults, by name."""
+    return {p.name: p.default for p in PARAMS}
+
+
 def _json_object(name: str, text: str) -> dict[str, Any]:
     try:
         value = json.loads(text or "{}")
@@ -74,6 +79,12 @@ def _json_object(name: str, text: str) -> dict[str, Any]:
 
 def run_config_from_parameters(p: dict[str, Any]) -> RunConfig:
     """The RunConfig the declared parameters describe (raises ParameterError naming a bad one)."""
+    if p["n_reuse"] > p["n_rollouts"]:
+        raise ParameterError(
+            f"parameter 'n_reuse' = {p['n_reuse']} must not exceed n_rollouts = {p['n_rollouts']}"
+        )
+    if p["n_reuse"] == p["n_rollouts"] and p["n_new"] == 0:
+        raise ParameterError("parameter 'n_new' must be > 0 when n_reuse == n_rollouts (no new roll-outs)")
     try:
         learner = LearnerConfig(
             n_updates=p["n_updates"], n_rollouts=p["n_rollouts"], n_reuse=p["n_reuse"],
@@ -155,7 +166,7 @@ class LearnerNode(Node):
         except ValueError as exc:
             raise ParameterError(f"parameter 'task_params': {exc}") from exc
         self.recorder = None  # opened in run(): a bag folder is created only for a run that starts
-        self.updates_pub = self.create_publisher(PolicyUpdate, UPDATES, WORK_QOS)
+        self.updates_pub = self.create_publisher(PolicyUpdate, UPDATES, UPDATES_QOS)
         self.run_info_pub = self.create_publisher(RunInfo, RUN_INFO, LATCHED_QOS)
         dmp = self.task.dmp()
         context = RequestContext(
@@ -220,7 +231,8 @@ class LearnerNode(Node):
         wall = time.monotonic() - t0
         log.info(
             f"done: {self.learner.update} updates, {self.learner.n_rollouts} roll-outs in {wall:.1f} s; "
-            f"noiseless cost {curve[0]:.6g} -> {curve[-1]:.6g}; {self.pool.reissues} reissued"
+            f"noiseless cost {curve[0]:.6g} -> {curve[-1]:.6g}; {self.pool.reissues} reissued; "
+            f"roll-outs per executor {dict(sorted(self.pool.served.items()))}"
         )
         return 0
 
