@@ -5,10 +5,11 @@ import json
 import numpy as np
 import pytest
 
+from pi2_ros.core.dmp import DMP, DMPConfig
 from pi2_ros.core.executors import PoolExecutor, SerialExecutor
 from pi2_ros.core.exploration import ExplorationConfig, make_exploration
 from pi2_ros.core.learner import Callback, Learner, LearnerConfig, LearnerState, rollout_total_costs
-from pi2_ros.core.task import RolloutRequest, RolloutResult
+from pi2_ros.core.task import CostTerms, RolloutRequest, RolloutResult, Task
 from pi2_ros.core.updaters import make_updater
 from pi2_sim.viapoint import ViaPointTask
 
@@ -194,3 +195,40 @@ def test_pool_executor_matches_serial():
     assert [r.index for r in pooled] == list(range(5))
     for s, p in zip(serial, pooled, strict=True):
         assert p.ok and np.array_equal(s.state_costs, p.state_costs)
+
+
+class _ReachTask(Task):
+    """Two DOFs, the second with start == goal: the learner must run without NaN and reduce the cost."""
+
+    def __init__(self):
+        self.dmp_config = DMPConfig(2, 4, 0.5, 0.05)
+        self.start = np.array([0.0, 0.3])
+        self.goal = np.array([1.0, 0.3])
+        self._dmp = DMP(self.dmp_config)
+        self._theta0 = self._dmp.fit(np.stack([np.linspace(0, 1, 11), np.full(11, 0.3)], axis=1))
+
+    def dmp(self):
+        return self._dmp
+
+    def initial_theta(self):
+        return self._theta0.copy()
+
+    def control_weights(self):
+        return np.array([1e-6, 1e-6])
+
+    def simulate(self, parameters):
+        return self._dmp.integrate(parameters, self.start, self.goal)
+
+    def cost(self, states):
+        q = np.zeros(self.dmp_config.n_steps)
+        q[5] = 100 * (states.y[5, 0] - 0.9) ** 2 + 100 * (states.y[5, 1] - 0.5) ** 2
+        return CostTerms(q, 0.0, {})
+
+
+def test_start_equals_goal_dof_learns_without_nan():
+    task = _ReachTask()
+    ex = make_exploration(ExplorationConfig(sigma=5.0, schedule="constant"), task.activations(), 2)
+    learner = Learner(task, SerialExecutor(task), make_updater("pi2"), ex, LearnerConfig(n_updates=15), rng=1)
+    curve = learner.learn()
+    assert np.all(np.isfinite(curve)) and np.all(np.isfinite(learner.theta))
+    assert curve[-1] < curve[0]
