@@ -1,0 +1,159 @@
+"""Nothing lost: a learner killed with SIGKILL loses at most the trial in flight, and `pi2 bag recover`
+turns its bag into a complete valid one, saying how many messages it kept."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("rclpy")
+
+from mcap.records import Message
+from mcap.stream_reader import StreamReader
+from test_recording import sample_messages
+
+from pi2_ros.cli import main
+from pi2_ros.processes import NodeProcess
+from pi2_ros.recording.reader import BagError, open_bag
+from pi2_ros.recording.recorder import BagRecorder
+from pi2_ros.recording.recover import recover
+from pi2_ros.recording.run import load_run
+from pi2_ros.topics import REQUESTS
+
+
+def executor(tmp_path: Path, name: str = "ex0") -> NodeProcess:
+    code = "import sys; from pi2_sim.executor_node import main_arm; sys.exit(main_arm())"
+    return NodeProcess(name, [sys.executable, "-c", code, "--ros-args", "-p", f"executor_id:={name}",
+                              "-p", "heartbeat_period:=0.2"], log_path=tmp_path / f"{name}.log")
+
+
+def learner(tmp_path: Path, name: str, **params: object) -> NodeProcess:
+    args = ["-p", 'task_params:="{\\"n_dofs\\": 2}"', "-p", "run_id:=killed", "-p", "seed:=5"]
+    for k, v in params.items():
+        args += ["-p", f"{k}:={v}"]
+    code = "import sys; from pi2_ros.learner_node import main; sys.exit(main())"
+    argv = [sys.executable, "-c", code, "--ros-args", *args]
+    return NodeProcess(name, argv, log_path=tmp_path / f"{name}.log")
+
+
+SHM = Path("/dev/shm")
+
+
+def shm_segments() -> set[str]:
+    return {p.name.removesuffix("_el") for p in SHM.glob("fastrtps_*")}
+
+
+def shm_clean(before: set[str]) -> None:
+    """Remove the Fast DDS shared-memory segments a SIGKILLed process left behind: ``fastdds shm clean``,
+    then any segment new since ``before`` that no live process maps (shm clean leaves port segments)."""
+    fastdds = Path(sys.prefix) / "bin" / "fastdds"
+    subprocess.run([str(fastdds), "shm", "clean"], capture_output=True, timeout=30)
+    mapped = set()
+    for maps in Path("/proc").glob("[0-9]*/maps"):
+        try:
+            mapped |= {line.rsplit("/", 1)[1] for line in maps.read_text().splitlines()
+                       if "/dev/shm/fastrtps_" in line}
+        except OSError:
+            continue
+    for name in shm_segments() - before - mapped:
+        for path in (SHM / name, SHM / f"{name}_el", SHM / f"sem.{name}_mutex"):
+            path.unlink(missing_ok=True)
+
+
+def test_killed_learner_loses_at_most_the_trial_in_flight(tmp_path, capsys):
+    bag = tmp_path / "killed"
+    before = shm_segments()
+    ex = executor(tmp_path)
+    try:
+        ln = learner(tmp_path, "learner", n_updates=100000, bag=bag)
+        assert ln.wait_for_output("update 4/", 60), ln.output()
+        ln.kill()
+    finally:
+        ex.stop()
+        shm_clean(before)
+    logged = [line for line in ln.output().splitlines() if "noiseless cost" in line and "update " in line]
+    last_logged = int(logged[-1].split("update ")[1].split("/")[0])  # updates done, as the learner said
+
+    with pytest.raises(BagError, match=r"unfinished bag.*pi2 bag recover"):
+        open_bag(bag)
+    assert main(["bag", "recover", str(bag)]) == 0
+    out = capsys.readouterr().out
+    assert "kept" in out and "messages" in out, out
+    assert (bag / "killed.mcap.damaged").exists()
+
+    run = load_run(bag)
+    n = len(run.updates)
+    assert n >= last_logged, (n, last_logged)  # every update the learner reported is in the bag
+    assert [u.update for u in run.updates] == list(range(n))
+    accepted = run.accepted()
+    assert (0, -1) in accepted
+    for u in range(n):  # complete up to the last update: its roll-outs and the evaluation after it
+        for k in range(10 if u == 0 else 5):
+            assert (u, k) in accepted, (u, k)
+        assert (u + 1, -1) in accepted
+    # beyond the last update: only the next update's trials (its roll-outs, the evaluation after it) --
+    # the kill lost at most the one in flight: the update message itself or a roll-out result
+    beyond = [k for k in accepted if k[0] > n or (k[0] == n and k[1] >= 0)]
+    assert set(beyond) <= {(n, k) for k in range(5)} | {(n + 1, -1)}, beyond
+    kept = int(out.split("kept ")[1].split(" ")[0])
+    assert kept == sum(t.count for t in run.topics.values())
+
+    # recovering again changes nothing
+    assert main(["bag", "recover", str(bag)]) == 0
+    assert "complete already" in capsys.readouterr().out
+
+
+def _complete_messages_before(data: bytes) -> int:
+    n = 0
+    try:
+        for record in StreamReader(__import__("io").BytesIO(data)).records:
+            n += isinstance(record, Message)
+    except Exception:
+        pass
+    return n
+
+
+def test_recover_keeps_every_complete_trial_wherever_the_file_was_cut(tmp_path):
+    sent = sample_messages(3)
+    rec = BagRecorder(tmp_path / "src")
+    for topic, m in sent:
+        rec.record(topic, m)
+        if topic != REQUESTS:
+            rec.end_trial()
+    data = rec.mcap_path.read_bytes()  # as left by a killed process (no close)
+    rec.close()
+    for fraction in (0.2, 0.45, 0.7, 0.99, 1.0):
+        cut = data[: int(len(data) * fraction)]
+        want = _complete_messages_before(cut)
+        bag = tmp_path / f"cut{int(fraction * 100)}"
+        bag.mkdir()
+        (bag / f"{bag.name}.mcap").write_bytes(cut)
+        if want == 0:
+            with pytest.raises(BagError, match="nothing to recover"):
+                recover(bag)
+            continue
+        report = recover(bag, backup=False)
+        assert report.total == want, fraction
+        with open_bag(bag, require_run_info=False) as b:
+            got = list(b.messages())
+        assert len(got) == want
+        assert [m for _, _, m in got] == [m for _, m in sent[:want]]
+        assert not (bag / f"{bag.name}.mcap.damaged").exists()
+
+
+def test_recover_refuses_what_is_not_mcap(tmp_path):
+    bag = tmp_path / "junk"
+    bag.mkdir()
+    (bag / "junk.mcap").write_bytes(b"not an mcap file at all")
+    with pytest.raises(BagError, match="not an MCAP file"):
+        recover(bag)
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    (empty / "empty.mcap").write_bytes(b"")
+    with pytest.raises(BagError, match="empty"):
+        recover(empty)
+    shutil.rmtree(bag)
