@@ -27,7 +27,12 @@ def _console_name(package: str, executable: str) -> str:
 
 
 def _data_files() -> list[tuple[str, list[str]]]:
-    files = [("share/ament_index/resource_index/packages", ["resource/pi2_ros", "resource/pi2_sim"])]
+    # pi2 is the colcon unit (./package.xml) that carries the two ROS packages pi2_ros and pi2_sim.
+    files = [
+        ("share/ament_index/resource_index/packages",
+         ["resource/pi2", "resource/pi2_ros", "resource/pi2_sim"]),
+        ("share/pi2", ["package.xml"]),
+    ]
     for package in NODES:
         files.append((f"share/{package}", [f"{package}/package.xml"]))
         files.append((f"lib/{package}", [f"tools/ros2_run/{package}/{exe}" for exe in NODES[package]]))
