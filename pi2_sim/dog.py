@@ -156,13 +156,16 @@ class DogSim:
     def reset(self) -> None:
         self._p.restoreState(self.start_state, physicsClientId=self.cid)
 
-    def rollout(self, q_des: np.ndarray, frame_callback=None) -> DogStates:
-        """Run the joint plan q_des (N, 12), one row per control step of DT, from the saved start."""
+    def rollout(self, q_des: np.ndarray, frame_callback=None, record_joints: bool = False) -> DogStates:
+        """Run the joint plan q_des (N, 12), one row per control step of DT, from the saved start.
+
+        ``record_joints`` also reads the measured joint positions every step (not needed for the cost; NaN
+        otherwise). ``frame_callback(i, sim)`` is called after every step (rendering)."""
         q_des = _check_plan(q_des)
         p, c, r = self._p, self.cid, self.robot
         n = q_des.shape[0]
         self.reset()
-        q = np.empty((n, N_DOFS))
+        q = np.full((n, N_DOFS), np.nan)
         base = np.empty((n, 3))
         rpy = np.empty((n, 3))
         nose = np.empty((n, 3))
@@ -177,7 +180,8 @@ class DogSim:
             nose[i, 0] = pos[0] + m[0] * NOSE_LOCAL[0] + m[1] * NOSE_LOCAL[1] + m[2] * NOSE_LOCAL[2]
             nose[i, 1] = pos[1] + m[3] * NOSE_LOCAL[0] + m[4] * NOSE_LOCAL[1] + m[5] * NOSE_LOCAL[2]
             nose[i, 2] = pos[2] + m[6] * NOSE_LOCAL[0] + m[7] * NOSE_LOCAL[1] + m[8] * NOSE_LOCAL[2]
-            q[i] = [s[0] for s in p.getJointStates(r, self.joints, physicsClientId=c)]
+            if record_joints:
+                q[i] = [s[0] for s in p.getJointStates(r, self.joints, physicsClientId=c)]
             if i % 8 == 0 or i == n - 1:
                 for link in self.toes:
                     min_z = min(min_z, p.getLinkState(r, link, physicsClientId=c)[0][2])
@@ -258,6 +262,7 @@ class DogTask(_task_base()):
         fit_method: "positions" (least squares on the integrated positions, see
             ``dog_demonstration.fit_dmp_to_positions``), or "lwr" / "lstsq" (DMP.fit on the forcing term).
         goal_x: x of the nose goal in the terminal cost.
+        nodes: the demonstration's ``JumpNodes`` (default: ``dog_demonstration.DEMO_NODES``).
 
     The DMPs run for ``MOVEMENT_S`` = 1 s at the control step DT = 1/240 s (N = 241 samples); the roll-out
     then holds the last DMP position until 2 s so that the landing has settled when the nose is read.
@@ -265,13 +270,16 @@ class DogTask(_task_base()):
     (or ``pi2_ros.core.task.run_rollout(task, request)``, which does both).
     """
 
-    def __init__(self, n_bases: int = 50, fit_method: str = "positions", goal_x: float = GOAL_X) -> None:
+    def __init__(
+        self, n_bases: int = 50, fit_method: str = "positions", goal_x: float = GOAL_X, nodes=None
+    ) -> None:
         from pi2_ros.core.dmp import DMP, DMPConfig
         from pi2_sim import dog_demonstration as demo
 
         self.goal_x = float(goal_x)
         self.dmp_config = DMPConfig(n_dofs=N_DOFS, n_bases=int(n_bases), duration=demo.MOVEMENT_S, dt=DT)
-        y, yd, ydd = demo.demo_trajectory(demo.DEMO_NODES, DT)
+        self.nodes = demo.DEMO_NODES if nodes is None else nodes
+        y, yd, ydd = demo.demo_trajectory(self.nodes, DT)
         self._dmp = DMP(self.dmp_config)
         if fit_method == "positions":
             self._theta0 = demo.fit_dmp_to_positions(self._dmp, y, yd, ydd)

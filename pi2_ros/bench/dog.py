@@ -1,0 +1,299 @@
+"""``pi2 bench dog``: the robot dog learns to jump across a gap (paper section IV.B, Fig. 2b).
+
+Every run starts from the DMPs fitted to the designed jump (``pi2_sim.dog_demonstration``) and learns with the
+core's :class:`~pi2_ros.core.learner.Learner` as in the paper: 10 roll-outs for the first update, then the
+best 5 kept (costs recomputed with the current theta) plus 5 new per update, 100 trials per run.  Roll-outs
+run in a :class:`~pi2_ros.core.executors.PoolExecutor` (``--workers`` processes, each with its own pybullet
+scene); results do not depend on the number of workers.
+
+Reports (printed and written with ``--json``): initial / final noiseless cost, jump gain of the nose, how many
+runs land the whole body beyond the gap, per run the best noiseless result and the trials to 80 % of its
+improvement, how often "most of the improvement within about 30 trials" holds, and how much faster than real
+time a 2 s roll-out runs on one core.  ``--out`` writes the learning curve (mean +- 1 std, like Fig. 2b).
+
+Exploration defaults (docs/dog.md says why): noise on the most active basis function of each DOF, held while
+that basis is most active (the paper's choice), std 400 (theta units) on thigh and knee, 100 on the hip
+abduction joints, annealed by 0.95 per update.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["DEFAULTS", "add_arguments", "realtime_factor", "run", "run_one", "trials_to_fraction"]
+
+DEFAULTS: dict[str, Any] = {
+    "sigma": 400.0,
+    "hip_sigma": 100.0,
+    "decay": 0.95,
+    "floor": 0.0,
+    "noise": "most_active",
+}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``pi2 bench dog``."""
+    g = parser.add_argument_group("benchmark")
+    g.add_argument("--runs", type=int, default=10, help="learning runs (seeds 0 .. runs-1 + --seed)")
+    g.add_argument("--trials", type=int, default=100, help="roll-outs per run (paper: 100)")
+    g.add_argument("--json", type=Path, default=None, help="write the results here")
+    g.add_argument("--out", type=Path, default=None, help="directory for the learning-curve PNG")
+    g.add_argument("--workers", type=int, default=2, help="roll-out worker processes (pybullet scenes)")
+    g.add_argument("--algo", default="pi2", help="updater name from the core's registry")
+    g.add_argument("--seed", type=int, default=0, help="first run's seed")
+    g.add_argument("--quiet", action="store_true", help="no per-run lines")
+    lr = parser.add_argument_group("learning (defaults: docs/dog.md)")
+    lr.add_argument("--rollouts", type=int, default=10, help="roll-outs of the first update")
+    lr.add_argument("--reuse", type=int, default=5, help="best roll-outs kept per update")
+    lr.add_argument(
+        "--noise", choices=["most_active", "gaussian", "gaussian_episodic"], default=DEFAULTS["noise"]
+    )
+    lr.add_argument("--sigma", type=float, default=DEFAULTS["sigma"], help="noise std, thigh and knee DOFs")
+    lr.add_argument("--hip-sigma", type=float, default=DEFAULTS["hip_sigma"], help="noise std, hip DOFs")
+    lr.add_argument("--decay", type=float, default=DEFAULTS["decay"], help="noise factor per update")
+    lr.add_argument("--floor", type=float, default=DEFAULTS["floor"], help="lower bound of that factor")
+    lr.add_argument("--c", type=float, default=10.0, help="PI2's eq. (22) constant")
+
+
+def trials_to_fraction(curve: np.ndarray, trials: np.ndarray, target: float, frac: float = 0.8) -> int | None:
+    """First trial count at which the curve has made ``frac`` of the improvement curve[0] -> target."""
+    curve = np.asarray(curve, dtype=float)
+    gain = curve[0] - target
+    if gain <= 0:
+        return None
+    hit = np.flatnonzero(curve <= curve[0] - frac * gain)
+    return int(trials[hit[0]]) if hit.size else None
+
+
+def _exploration(args: argparse.Namespace, task: Any) -> Any:
+    from pi2_ros.core.exploration import ExplorationConfig, make_exploration
+
+    sigma = np.tile([args.hip_sigma, args.sigma, args.sigma], 4).tolist()
+    cfg = ExplorationConfig(
+        kind=args.noise, sigma=sigma, schedule="exponential", decay=args.decay, floor=args.floor
+    )
+    return make_exploration(cfg, task.activations(), task.dmp_config.n_dofs)
+
+
+def run_one(args: argparse.Namespace, seed: int, executor: Any, task: Any) -> dict[str, Any]:
+    """One learning run; returns its curve and landing measurements."""
+    from pi2_ros.core.learner import Callback, Learner, LearnerConfig
+    from pi2_ros.core.updaters import make_updater
+    from pi2_sim.dog import FAR_EDGE_X
+
+    n_updates = 1 + max(0, (args.trials - args.rollouts) // (args.rollouts - args.reuse))
+    evals: list[dict[str, float]] = []
+
+    class Record(Callback):
+        def on_rollouts(self, learner: Any, requests: list, results: list) -> None:
+            for req, res in zip(requests, results, strict=True):
+                if req.evaluation:
+                    evals.append(dict(res.measurements))
+
+    updater = make_updater(args.algo, c=args.c) if args.algo == "pi2" else make_updater(args.algo)
+    learner = Learner(
+        task,
+        executor,
+        updater,
+        _exploration(args, task),
+        LearnerConfig(
+            n_updates=n_updates, n_rollouts=args.rollouts, n_reuse=args.reuse, run_id=f"dog-{seed}"
+        ),
+        rng=seed,
+        callbacks=[Record()],
+    )
+    t0 = time.perf_counter()
+    curve = np.array(learner.learn(), dtype=float)
+    wall = time.perf_counter() - t0
+    trials = np.array(learner.curve_rollouts)
+    nose = np.array([e["nose_x"] for e in evals])
+    min_x = np.array([e["min_x"] for e in evals])
+    best = int(np.argmin(curve))
+    return {
+        "seed": seed,
+        "curve": curve.tolist(),
+        "trials": trials.tolist(),
+        "nose_x": nose.tolist(),
+        "min_x": min_x.tolist(),
+        "initial_cost": float(curve[0]),
+        "final_cost": float(curve[-1]),
+        "initial_nose_x": float(nose[0]),
+        "final_nose_x": float(nose[-1]),
+        "jump_gain_m": float(nose[-1] - nose[0]),
+        "across": bool(min_x[-1] > FAR_EDGE_X),
+        "best_cost": float(curve[best]),
+        "best_trials": int(trials[best]),
+        "best_jump_gain_m": float(nose[best] - nose[0]),
+        "best_across": bool(min_x[best] > FAR_EDGE_X),
+        "trials_to_80pct_of_best": trials_to_fraction(curve, trials, curve[best], 0.8),
+        "trials_to_80pct_of_final": trials_to_fraction(curve, trials, curve[-1], 0.8),
+        "theta_final": learner.theta.tolist(),
+        "wall_s": wall,
+    }
+
+
+def realtime_factor(n: int = 10) -> dict[str, float]:
+    """Wall time of a noiseless 2 s dog roll-out in this process (one core), and real time / wall time."""
+    from pi2_sim.dog import DURATION_S, DogTask
+
+    task = DogTask()
+    theta = task.initial_theta()
+    task.simulate(theta)  # builds the scene
+    walls = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        task.cost(task.simulate(theta))
+        walls.append(time.perf_counter() - t0)
+    task.close()
+    med = float(np.median(walls))
+    return {
+        "rollout_s": DURATION_S,
+        "wall_median_s": med,
+        "wall_min_s": float(np.min(walls)),
+        "realtime_factor": DURATION_S / med,
+        "realtime_factor_best": DURATION_S / float(np.min(walls)),
+        "n": n,
+    }
+
+
+def _summary(results: list[dict[str, Any]], args: argparse.Namespace, rt: dict[str, float]) -> dict[str, Any]:
+    finals = np.array([r["final_cost"] for r in results])
+    gains = np.array([r["jump_gain_m"] for r in results])
+    init = np.array([r["initial_cost"] for r in results])
+    t80 = [r["trials_to_80pct_of_best"] for r in results]
+    within30 = sum(1 for t in t80 if t is not None and t <= 30)
+    return {
+        "runs": len(results),
+        "trials": args.trials,
+        "algo": args.algo,
+        "initial_cost_mean": float(init.mean()),
+        "final_cost_mean": float(finals.mean()),
+        "final_cost_std": float(finals.std()),
+        "final_below_initial": int(np.sum(finals < init)),
+        "jump_gain_m_mean": float(gains.mean()),
+        "jump_gain_m_std": float(gains.std()),
+        "across_runs": int(sum(r["across"] for r in results)),
+        "best_across_runs": int(sum(r["best_across"] for r in results)),
+        "most_improvement_within_30_trials": within30,
+        "per_run": [
+            {
+                k: r[k]
+                for k in (
+                    "seed",
+                    "initial_cost",
+                    "final_cost",
+                    "jump_gain_m",
+                    "across",
+                    "best_cost",
+                    "best_trials",
+                    "best_jump_gain_m",
+                    "best_across",
+                    "trials_to_80pct_of_best",
+                    "trials_to_80pct_of_final",
+                    "final_nose_x",
+                )
+            }
+            for r in results
+        ],
+        "curves": [r["curve"] for r in results],
+        "curve_trials": results[0]["trials"] if results else [],
+        "realtime": rt,
+        "settings": {
+            "noise": args.noise,
+            "sigma": args.sigma,
+            "hip_sigma": args.hip_sigma,
+            "decay": args.decay,
+            "floor": args.floor,
+            "rollouts": args.rollouts,
+            "reuse": args.reuse,
+            "c": args.c,
+            "workers": args.workers,
+        },
+    }
+
+
+def _plot(summary: dict[str, Any], out: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    curves = np.array(summary["curves"])
+    trials = np.array(summary["curve_trials"])
+    mean, std = curves.mean(axis=0), curves.std(axis=0)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.fill_between(trials, mean - std, mean + std, alpha=0.3, label="+-1 std")
+    ax.plot(trials, mean, lw=2, label=f"mean of {len(curves)} runs")
+    ax.set_xlabel("number of roll-outs (trials)")
+    ax.set_ylabel("cost of the noiseless roll-out")
+    ax.set_title("Dog jump with PI2 +-1 std (cf. Fig. 2b)")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "dog_learning_curve.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the benchmark; print and (with --json) write the summary."""
+    from functools import partial
+
+    from pi2_ros.core.executors import PoolExecutor, SerialExecutor
+    from pi2_sim.dog import DogTask
+
+    if args.runs < 1 or args.trials < args.rollouts or args.reuse >= args.rollouts:
+        print("need --runs >= 1, --trials >= --rollouts and --reuse < --rollouts", file=sys.stderr)
+        return 2
+    rt = realtime_factor()
+    task = DogTask()  # the learner's copy: DMP, basis, R (roll-outs run in the executor's scenes)
+    if args.workers > 1:
+        executor = PoolExecutor(partial(DogTask), n_workers=args.workers)
+    else:
+        executor = SerialExecutor(task)
+    results = []
+    try:
+        for i in range(args.runs):
+            r = run_one(args, args.seed + i, executor, task)
+            results.append(r)
+            if not args.quiet:
+                print(
+                    f"run {r['seed']}: cost {r['initial_cost']:.0f} -> {r['final_cost']:.0f}"
+                    f" (best {r['best_cost']:.0f} at {r['best_trials']} trials),"
+                    f" gain {r['jump_gain_m']:+.3f} m,"
+                    f" across {r['across']}, 80% of best after {r['trials_to_80pct_of_best']} trials,"
+                    f" {r['wall_s']:.1f} s",
+                    flush=True,
+                )
+    finally:
+        executor.close()
+    summary = _summary(results, args, rt)
+    if args.out is not None:
+        summary["figure"] = str(_plot(summary, Path(args.out)))
+        thetas = {f"run{r['seed']}": np.array(r["theta_final"]) for r in results}
+        np.savez_compressed(Path(args.out) / "dog_final_thetas.npz", **thetas)
+    brief = {k: v for k, v in summary.items() if k not in ("curves", "per_run")}
+    print(json.dumps(brief, indent=1))
+    if args.json is not None:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(summary, indent=1))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="pi2 bench dog", description=__doc__.split("\n")[0])
+    add_arguments(parser)
+    return run(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
