@@ -37,8 +37,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 # --- rerun ------------------------------------------------------------------------------------------------
 
 
-def rerun(path: str, out: Any = sys.stdout, quiet: bool = False) -> tuple[int, int]:
+def rerun(path: str, out: Any = None, quiet: bool = False) -> tuple[int, int]:
     """Execute every accepted roll-out of the bag again; returns (matching, total). Raises BagError."""
+    out = sys.stdout if out is None else out
     import json
 
     import numpy as np

@@ -65,7 +65,7 @@ def write_bag(path: Path, messages: list[tuple[str, object]]) -> None:
 
 def test_bag_is_rosbag2_mcap_and_an_independent_reader_gets_every_message_back(tmp_path):
     from mcap.reader import make_reader
-    from rclpy.serialization import deserialize_message, serialize_message
+    from rclpy.serialization import deserialize_message
 
     sent = sample_messages()
     bag = tmp_path / "run1"
@@ -102,8 +102,7 @@ def test_bag_is_rosbag2_mcap_and_an_independent_reader_gets_every_message_back(t
     for (t1, m1), (t2, m2) in zip(sent, got, strict=True):
         assert t1 == t2
         assert type(m1) is type(m2)
-        assert serialize_message(m1) == serialize_message(m2)
-        assert m1 == m2
+        assert m1 == m2  # (not the bytes: rclpy leaves CDR alignment padding uninitialised)
 
     # and the project's own reader agrees
     with open_bag(bag) as b:
