@@ -1,0 +1,40 @@
+"""Headless rendering of dog roll-outs (TinyRenderer in DIRECT mode): frames, strip PNG, MP4."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pybullet")
+
+from pi2_sim import dog as D
+from pi2_sim import render
+
+
+@pytest.fixture(scope="module")
+def task():
+    t = D.DogTask()
+    yield t
+    t.close()
+
+
+def test_frames_at_times_show_the_dog_moving(task):
+    frames, meas = render.render_dog_frames(
+        task.initial_theta(), times=(0.0, 0.55, 2.0), width=96, height=72, task=task
+    )
+    assert len(frames) == 3
+    for f in frames:
+        assert f.shape == (72, 96, 3) and f.dtype == np.uint8
+        assert f.std() > 5  # not a blank image
+    assert np.abs(frames[0].astype(int) - frames[2].astype(int)).mean() > 1  # the dog moved
+    assert meas["across"] == 0.0  # the demonstration straddles
+
+
+def test_strip_png_and_mp4_are_written(tmp_path, task):
+    theta = task.initial_theta()
+    png = render.render_dog_strip(theta, theta, tmp_path / "strip.png", times=(0.0, 2.0))
+    assert png.stat().st_size > 1000 and png.read_bytes()[:4] == b"\x89PNG"
+    pytest.importorskip("imageio_ffmpeg")
+    mp4 = render.render_dog_video(theta, tmp_path / "jump.mp4", fps=10, width=96, height=72)
+    assert mp4.stat().st_size > 1000
+    assert b"ftyp" in mp4.read_bytes()[:32]
