@@ -17,6 +17,11 @@ COMMANDS: list[tuple[tuple[str, ...], str, str]] = [
     (("train",), "pi2_ros.train", "train a task: start the learner and executor nodes, stop them at the end"),
     (("bench", "viapoint"), "pi2_ros.bench.viapoint", "via-point arm benchmark (the paper's table)"),
     (("bench", "dog"), "pi2_ros.bench.dog", "robot-dog gap-jump benchmark (the paper's Fig. 2)"),
+    (
+        ("bench", "transport"),
+        "pi2_ros.bench.transport",
+        "ROS cost per roll-out against in-process and the floor",
+    ),
     (("bench", "pi2-update"), "pi2_ros.bench.pi2_update", "time one PI2 update on one core"),
     (("bench", "recording"), "pi2_ros.bench.recording", "recording overhead: train with and without a bag"),
     (("bag", "info"), "pi2_ros.recording.info", "a recorded run: topics, counts, duration, config, cost"),

@@ -9,6 +9,7 @@ learner refuses the result and reissues the roll-out. The contract is documented
 
 from __future__ import annotations
 
+import array
 import json
 import math
 from dataclasses import dataclass, field
@@ -70,6 +71,20 @@ class RequestContext:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
+def _f64(values: Any) -> array.array:
+    """A float64[] field value. The generated setters check a numpy array element by element in Python;
+    an array.array of the right type code is taken as it is (about 10x faster for large messages)."""
+    out = array.array("d")
+    out.frombytes(np.ascontiguousarray(values, dtype=np.float64).reshape(-1).tobytes())
+    return out
+
+
+def _u32(values: Any) -> array.array:
+    out = array.array("I")
+    out.frombytes(np.ascontiguousarray(values, dtype=np.uint32).reshape(-1).tobytes())
+    return out
+
+
 def check_version(message: Any) -> None:
     """Refuse a message of another contract version (names both versions)."""
     version = int(message.contract_version)
@@ -96,9 +111,9 @@ def dmp_to_msg(dmp: DMP, start: np.ndarray, goal: np.ndarray) -> msg.DmpDefiniti
         n_bases=cfg.n_bases,
         duration=float(cfg.duration),
         dt=float(cfg.dt),
-        start=np.asarray(start, dtype=float).reshape(-1),
-        goal=np.asarray(goal, dtype=float).reshape(-1),
-        fit_amplitude=np.asarray(dmp.fit_amplitude, dtype=float).reshape(-1),
+        start=_f64(start),
+        goal=_f64(goal),
+        fit_amplitude=_f64(dmp.fit_amplitude),
         alpha_z=float(cfg.alpha_z),
         beta_z=float(cfg.beta),
         alpha_x=float(cfg.alpha_phase),
@@ -157,9 +172,9 @@ def request_to_msg(request: RolloutRequest, context: RequestContext) -> msg.Roll
         has_seed=request.seed is not None,
         seed=int(request.seed) if request.seed is not None else 0,
         dmp=dmp_to_msg(context.dmp, context.start, context.goal),
-        theta=theta.reshape(-1),
-        noise_start_steps=starts.astype(np.uint32),
-        noise=values.reshape(-1),
+        theta=_f64(theta),
+        noise_start_steps=_u32(starts),
+        noise=_f64(values),
         return_trajectory=bool(context.return_trajectory),
     )
 
@@ -231,11 +246,11 @@ def result_to_msg(
         executor_id=executor_id,
         status=_STATUS_TO_MSG[result.status],
         message=result.message,
-        state_costs=np.asarray(result.state_costs, dtype=float).reshape(-1),
+        state_costs=_f64(result.state_costs),
         terminal_cost=float(result.terminal_cost),
         measurement_names=names,
-        measurement_values=np.array([result.measurements[k] for k in names], dtype=float),
-        trajectory=trajectory,
+        measurement_values=_f64([result.measurements[k] for k in names]),
+        trajectory=_f64(trajectory),
         execution_time=float(execution_time),
     )
 

@@ -21,6 +21,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from pi2_msgs.msg import ExecutorStatus, RolloutResult
@@ -90,6 +91,10 @@ class RosExecutorPool:
         self._pub = node.create_publisher(RequestMsg, REQUESTS, WORK_QOS)
         node.create_subscription(RolloutResult, RESULTS, self._inbox.append, WORK_QOS)
         node.create_subscription(ExecutorStatus, STATUS, self._on_status, STATUS_QOS)
+        # A dedicated executor: rclpy.spin_once(node) would add and remove the node on the global executor
+        # at every call, which costs more than a small message's whole round trip.
+        self._executor = SingleThreadedExecutor(context=node.context)
+        self._executor.add_node(node)
         self._warned_versions: set[str] = set()
         self.reissues = 0
         self.served: dict[str, int] = {}  # accepted results per executor
@@ -135,9 +140,12 @@ class RosExecutorPool:
         return self.live()
 
     def _spin(self, timeout: float) -> None:
-        import rclpy
+        self._executor.spin_once(timeout_sec=timeout)
 
-        rclpy.spin_once(self.node, timeout_sec=timeout)
+    def close(self) -> None:
+        """Release the pool's executor (the node stays)."""
+        self._executor.remove_node(self.node)
+        self._executor.shutdown()
 
     # --- batches ------------------------------------------------------------------------------------
 

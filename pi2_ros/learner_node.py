@@ -123,7 +123,7 @@ class _Publish(Callback):
 
     def __init__(self, node: LearnerNode) -> None:
         self.node = node
-        self.started = time.monotonic()
+        self.started = time.monotonic()  # reset when training starts (after waiting for executors)
 
     def on_update(self, learner: Learner, info: UpdateInfo) -> None:
         elapsed = time.monotonic() - self.started
@@ -180,7 +180,8 @@ class LearnerNode(Node):
         )
         executor = self.pool if self.resume is None else self.resume.executor(
             self.pool, self.on_message, self.task.dmp_config.n_steps)
-        self.learner = build_learner(self.config, self.task, executor, callbacks=[_Publish(self)])
+        self._publish = _Publish(self)
+        self.learner = build_learner(self.config, self.task, executor, callbacks=[self._publish])
 
     def on_message(self, kind: str, m: Any) -> None:
         """Recording hook: every request sent, result received and update published passes here."""
@@ -193,6 +194,7 @@ class LearnerNode(Node):
         if self.recorder is not None:
             self.recorder.close()
             self.recorder = None
+        self.pool.close()
 
     def run(self) -> int:
         log = self.get_logger()
@@ -222,7 +224,7 @@ class LearnerNode(Node):
             return 1
         log.info(f"run {cfg.learner.run_id}: task {cfg.task} {cfg.task_params}, {cfg.algorithm}, "
                  f"{cfg.learner.n_updates} updates, executors {live}")
-        t0 = time.monotonic()
+        t0 = self._publish.started = time.monotonic()
         try:
             curve = self.learner.learn()
         except ExecutorGone as exc:

@@ -1,0 +1,293 @@
+"""``pi2 bench transport``: what ROS costs per roll-out, against in-process training and the bare floor.
+
+Measures in one run, on this machine:
+
+- the floor: a bare rclpy round trip between two processes of messages of the sizes a roll-out needs
+  (a RolloutRequest out, a RolloutResult back), sequential (median) and in a burst of K (per message);
+- training wall time per update in-process (serial; the dog also with a 2-process pool) and over ROS with 1
+  and 2 executor processes, for the 10- and 50-DOF via-point arm and the dog;
+- the ROS cost per roll-out, (ROS - in-process) wall time per update / roll-outs per update, against the
+  floor for the same message sizes.
+
+Over ROS, the learner and the executors are separate processes started through their ros2 run entry
+points (as ``pi2 train`` does); the learner's wall time comes from its PolicyUpdate messages.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+CASES = [("viapoint", {"n_dofs": 10}), ("viapoint", {"n_dofs": 50}), ("dog", {})]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--json", type=Path, help="write the figures here")
+    parser.add_argument("--updates", type=int, default=30, help="updates per via-point training run")
+    parser.add_argument("--dog-updates", type=int, default=8, help="updates per dog training run")
+    parser.add_argument("--round-trips", type=int, default=200, help="bare round trips per message size")
+    parser.add_argument(
+        "--cases",
+        nargs="+",
+        default=["viapoint10", "viapoint50", "dog"],
+        help="which of viapoint10, viapoint50, dog",
+    )
+
+
+def echo_main() -> None:
+    """The floor's far end: answers every RolloutRequest with a RolloutResult of ``argv[1]`` state costs."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    from pi2_msgs.msg import RolloutRequest, RolloutResult
+    from pi2_ros.contract import CONTRACT_VERSION, _f64
+    from pi2_ros.topics import WORK_QOS
+
+    rclpy.init()
+    node = rclpy.create_node("pi2_bench_echo")
+    reply = RolloutResult(contract_version=CONTRACT_VERSION, state_costs=_f64(np.ones(int(sys.argv[1]))))
+    pub = node.create_publisher(RolloutResult, "/pi2_bench/results", WORK_QOS)
+
+    def on_request(m: RolloutRequest) -> None:
+        reply.update, reply.rollout = m.update, m.rollout
+        pub.publish(reply)
+
+    node.create_subscription(RolloutRequest, "/pi2_bench/requests", on_request, WORK_QOS)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _requests(case: tuple[str, dict], k: int) -> tuple[list[Any], int]:
+    """K request messages as the learner would send them for this task, and N."""
+    from pi2_ros.contract import RequestContext, request_to_msg
+    from pi2_ros.learner_node import default_parameters, run_config_from_parameters
+    from pi2_ros.run_config import build_learner
+    from pi2_sim.tasks import make_task
+
+    task = make_task(case[0], case[1])
+    params = {**default_parameters(), "task": case[0], "task_params": json.dumps(case[1])}
+    learner = build_learner(run_config_from_parameters(params), task, executor=None)  # type: ignore[arg-type]
+    eps = learner.exploration.sample(learner.rng, k, 0)
+    ctx = RequestContext(task=case[0], task_params=case[1], dmp=task.dmp(), start=task.start, goal=task.goal)
+    from pi2_ros.core.task import RolloutRequest
+
+    msgs = [request_to_msg(RolloutRequest("bench", 0, i, learner.theta, eps[i]), ctx) for i in range(k)]
+    return msgs, task.dmp_config.n_steps
+
+
+def floor(case: tuple[str, dict], round_trips: int, k: int = 5) -> dict[str, float]:
+    """Bare round trips of this case's request/result sizes between two processes."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.serialization import serialize_message
+
+    from pi2_msgs.msg import RolloutRequest, RolloutResult
+    from pi2_ros.processes import NodeProcess
+    from pi2_ros.topics import WORK_QOS
+
+    msgs, n_steps = _requests(case, k)
+    echo = NodeProcess(
+        "echo",
+        [
+            sys.executable,
+            "-c",
+            "import sys; from pi2_ros.bench.transport import echo_main; echo_main()",
+            str(n_steps),
+        ],
+    )
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        node = rclpy.create_node("pi2_bench_floor", context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        got: list[int] = []
+        pub = node.create_publisher(RolloutRequest, "/pi2_bench/requests", WORK_QOS)
+        node.create_subscription(
+            RolloutResult, "/pi2_bench/results", lambda m: got.append(m.rollout), WORK_QOS
+        )
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and not (
+            pub.get_subscription_count() and node.count_publishers("/pi2_bench/results")
+        ):
+            executor.spin_once(timeout_sec=0.05)
+
+        def exchange(batch: list[Any]) -> float:
+            got.clear()
+            t0 = time.perf_counter()
+            for m in batch:
+                pub.publish(m)
+            while len(got) < len(batch):
+                executor.spin_once(timeout_sec=1.0)
+            return time.perf_counter() - t0
+
+        for _ in range(20):  # warm-up; also waits for the reply path to be matched
+            exchange(msgs[:1])
+        rtt = [exchange(msgs[:1]) for _ in range(round_trips)]
+        burst = [exchange(msgs) / len(msgs) for _ in range(max(10, round_trips // 10))]
+        return {
+            "request_bytes": len(serialize_message(msgs[0])),
+            "result_bytes": len(serialize_message(RolloutResult(state_costs=np.ones(n_steps).tolist()))),
+            "round_trip_ms_median": 1e3 * float(np.median(rtt)),
+            "round_trip_ms_p90": 1e3 * float(np.percentile(rtt, 90)),
+            "burst_ms_per_message": 1e3 * float(np.median(burst)),
+        }
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        context.try_shutdown()
+        echo.stop()
+
+
+def in_process(case: tuple[str, dict], updates: int, workers: int) -> float:
+    """Training wall time per update [s] with the in-process serial executor (or a process pool)."""
+    import functools
+
+    from pi2_ros.core.executors import PoolExecutor, SerialExecutor
+    from pi2_ros.learner_node import default_parameters, run_config_from_parameters
+    from pi2_ros.run_config import build_learner
+    from pi2_sim.tasks import make_task
+
+    params = {
+        **default_parameters(),
+        "task": case[0],
+        "task_params": json.dumps(case[1]),
+        "n_updates": updates,
+    }
+    config = run_config_from_parameters(params)
+    task = make_task(case[0], case[1])
+    executor = (
+        SerialExecutor(task)
+        if workers == 1
+        else PoolExecutor(functools.partial(make_task, case[0], case[1]), n_workers=workers)
+    )
+    try:
+        learner = build_learner(config, task, executor)
+        learner.evaluate()  # warm-up (pybullet scene creation) outside the timing, as over ROS
+        t0 = time.perf_counter()
+        learner.learn()
+        return (time.perf_counter() - t0) / updates
+    finally:
+        close = getattr(executor, "close", None)
+        if close:
+            close()
+
+
+def over_ros(case: tuple[str, dict], updates: int, executors: int, log_dir: Path) -> float:
+    """Training wall time per update [s] over ROS: learner + ``executors`` executor processes."""
+    import rclpy
+    import yaml
+    from rclpy.executors import SingleThreadedExecutor
+
+    from pi2_msgs.msg import PolicyUpdate
+    from pi2_ros.processes import NodeProcess, ros2_run_path
+    from pi2_ros.topics import UPDATES, UPDATES_QOS
+    from pi2_ros.train import EXECUTORS
+
+    package, exe = EXECUTORS[case[0]]
+    params = {
+        "task": case[0],
+        "task_params": json.dumps(case[1]),
+        "n_updates": updates,
+        "min_executors": executors,
+        "run_id": f"bench-{case[0]}-{executors}",
+    }
+    params_file = log_dir / f"{case[0]}_{executors}.yaml"
+    params_file.write_text(yaml.safe_dump({"pi2_learner": {"ros__parameters": params}}))
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("pi2_bench_watch", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    updates_seen: list[PolicyUpdate] = []
+    node.create_subscription(PolicyUpdate, UPDATES, updates_seen.append, UPDATES_QOS)
+    procs: list[NodeProcess] = []
+    try:
+        learner = NodeProcess(
+            "learner",
+            [str(ros2_run_path("pi2_ros", "learner")), "--ros-args", "--params-file", str(params_file)],
+            log_path=log_dir / "learner.log",
+        )
+        procs.append(learner)
+        # The learner waits for its executors: start them once this watcher sees its update publisher.
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and node.count_publishers(UPDATES) < 1:
+            executor.spin_once(timeout_sec=0.05)
+        for i in range(executors):
+            argv = [str(ros2_run_path(package, exe)), "--ros-args", "-p", f"executor_id:=bench_{exe}_{i}"]
+            procs.append(NodeProcess(f"{exe}_{i}", argv, log_path=log_dir / f"{exe}_{i}.log"))
+        while learner.alive():
+            executor.spin_once(timeout_sec=0.05)
+        if learner.wait() != 0:
+            raise RuntimeError(f"learner failed: {learner.output()[-2000:]}")
+        deadline = time.monotonic() + 10
+        while len(updates_seen) < updates and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        if len(updates_seen) < updates:
+            raise RuntimeError(f"saw {len(updates_seen)} of {updates} policy updates")
+        # wall_time runs from the learner's start of training (initial evaluation included).
+        return updates_seen[-1].wall_time / updates
+    finally:
+        for p in procs:
+            p.stop()
+        executor.shutdown()
+        node.destroy_node()
+        context.try_shutdown()
+
+
+def run(args: argparse.Namespace) -> int:
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 101)))
+    log_dir = Path(tempfile.mkdtemp(prefix="pi2-bench-transport-"))
+    names = {"viapoint10": CASES[0], "viapoint50": CASES[1], "dog": CASES[2]}
+    results = []
+    for name in args.cases:
+        case = names[name]
+        updates = args.dog_updates if case[0] == "dog" else args.updates
+        per_update_rollouts = 6  # 5 new (after the first update: 5 reused) + 1 noiseless evaluation
+        row: dict[str, Any] = {"case": name, "updates": updates}
+        row["floor"] = floor(case, args.round_trips)
+        row["in_process_s_per_update"] = in_process(case, updates, 1)
+        if case[0] == "dog":
+            row["in_process_2_workers_s_per_update"] = in_process(case, updates, 2)
+        for n in (1, 2):
+            row[f"ros_{n}_executors_s_per_update"] = over_ros(case, updates, n, log_dir)
+        ros_cost = (
+            row["ros_1_executors_s_per_update"] - row["in_process_s_per_update"]
+        ) / per_update_rollouts
+        row["ros_cost_ms_per_rollout"] = 1e3 * ros_cost
+        row["ros_cost_over_floor"] = row["ros_cost_ms_per_rollout"] / row["floor"]["round_trip_ms_median"]
+        row["ros_2_over_1_rollouts_per_s"] = (
+            row["ros_1_executors_s_per_update"] / row["ros_2_executors_s_per_update"]
+        )
+        results.append(row)
+        f = row["floor"]
+        print(
+            f"{name}: request {f['request_bytes']} B, floor round trip {f['round_trip_ms_median']:.2f} ms "
+            f"(burst {f['burst_ms_per_message']:.2f} ms/msg); per update: in-process "
+            f"{1e3 * row['in_process_s_per_update']:.1f} ms, ROS 1 exec "
+            f"{1e3 * row['ros_1_executors_s_per_update']:.1f} ms, 2 exec "
+            f"{1e3 * row['ros_2_executors_s_per_update']:.1f} ms; ROS cost "
+            f"{row['ros_cost_ms_per_rollout']:.2f} ms/roll-out = {row['ros_cost_over_floor']:.2f}x floor; "
+            f"2 vs 1 executors {row['ros_2_over_1_rollouts_per_s']:.2f}x",
+            flush=True,
+        )
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({"results": results}, indent=2))
+    return 0
