@@ -44,7 +44,8 @@ PARAMS = [
     Param("n_new", 0, "new roll-outs per later update; 0: n_rollouts - n_reuse", low=0, high=100_000),
     Param("exploration", "most_active", "noise model",
           choices=("most_active", "gaussian", "gaussian_episodic")),
-    Param("sigma", 1.0, "exploration noise std [theta units]", low=0.0, high=1e12),
+    Param("sigma", [1.0], "exploration noise std [theta units]: one value for every DOF, or one per DOF",
+          low=0.0, high=1e12),
     Param("schedule", "exponential", "noise annealing", choices=("constant", "exponential", "linear")),
     Param("decay", 0.99, "per-update noise factor of the exponential schedule", low=0.0, high=1.0),
     Param("floor", 0.0, "lowest noise factor of the annealing schedule", low=0.0, high=1.0),
@@ -77,6 +78,10 @@ def _json_object(name: str, text: str) -> dict[str, Any]:
     return value
 
 
+def _sigma(values: list[float]) -> float | list[float]:
+    return float(values[0]) if len(values) == 1 else [float(v) for v in values]
+
+
 def run_config_from_parameters(p: dict[str, Any]) -> RunConfig:
     """The RunConfig the declared parameters describe (raises ParameterError naming a bad one)."""
     if p["n_reuse"] > p["n_rollouts"]:
@@ -96,7 +101,7 @@ def run_config_from_parameters(p: dict[str, Any]) -> RunConfig:
     return RunConfig(
         task=p["task"], task_params=_json_object("task_params", p["task_params"]),
         algorithm=p["algorithm"], algorithm_params=_json_object("algorithm_params", p["algorithm_params"]),
-        exploration=ExplorationConfig(kind=p["exploration"], sigma=p["sigma"], schedule=p["schedule"],
+        exploration=ExplorationConfig(kind=p["exploration"], sigma=_sigma(p["sigma"]), schedule=p["schedule"],
                                       decay=p["decay"], floor=p["floor"], n_updates=p["n_updates"]),
         learner=learner, seed=p["seed"],
     )

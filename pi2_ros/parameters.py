@@ -52,6 +52,11 @@ class Param:
                 raise ParameterError(
                     f"parameter '{self.name}' = {value!r} is out of range [{self.low}, {self.high}]"
                 )
+        if isinstance(self.default, list) and self.default and isinstance(self.default[0], float):
+            if not value:
+                raise ParameterError(f"parameter '{self.name}' must hold at least one number")
+            for v in value:
+                Param(self.name, 0.0, self.description, self.low, self.high).check(float(v))
         if self.choices is not None and value not in self.choices:
             raise ParameterError(f"parameter '{self.name}' = {value!r} is not one of {list(self.choices)}")
         return value
@@ -59,7 +64,7 @@ class Param:
 
 def declare_all(node: Any, params: Sequence[Param]) -> dict[str, Any]:
     """Declare every parameter on ``node`` (an rclpy Node) and return their checked values by name."""
-    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
     from rclpy.exceptions import InvalidParameterValueException, ParameterException
 
     values: dict[str, Any] = {}
@@ -70,12 +75,14 @@ def declare_all(node: Any, params: Sequence[Param]) -> dict[str, Any]:
         if isinstance(p.default, int) and not isinstance(p.default, bool) and (p.low is not None):
             descriptor.integer_range = [IntegerRange(
                 from_value=int(p.low), to_value=int(p.high if p.high is not None else 2**62), step=1)]
+        elif isinstance(p.default, list) and p.default and isinstance(p.default[0], float):
+            descriptor.type = ParameterType.PARAMETER_DOUBLE_ARRAY
         elif isinstance(p.default, float) and p.low is not None and p.high is not None:
             descriptor.floating_point_range = [FloatingPointRange(
                 from_value=float(p.low), to_value=float(p.high), step=0.0)]
         try:
             value = node.declare_parameter(p.name, p.default, descriptor).value
-        except (InvalidParameterValueException, ParameterException, TypeError) as exc:
+        except (InvalidParameterValueException, ParameterException, TypeError, ValueError) as exc:
             raise ParameterError(f"parameter '{p.name}': {exc}") from exc
         if isinstance(p.default, float) and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)

@@ -57,8 +57,10 @@ def learner_parameters(args: argparse.Namespace) -> dict[str, Any]:
             raise SystemExit("pi2 train: --dofs applies to the via-point task only")
         task_params["n_dofs"] = args.dofs
     params["task_params"] = json.dumps(task_params, sort_keys=True)
+    if args.sigma is not None:
+        params["sigma"] = [float(args.sigma)]
     for flag, name in (("updates", "n_updates"), ("seed", "seed"), ("algo", "algorithm"),
-                       ("sigma", "sigma"), ("run_id", "run_id")):
+                       ("run_id", "run_id")):
         value = getattr(args, flag)
         if value is not None:
             params[name] = value

@@ -26,7 +26,7 @@ from pi2_sim.tasks import make_task  # noqa: E402
 
 NODES = Path(__file__).parent / "nodes"
 RUN = {"task": "viapoint", "task_params": '{"n_dofs": 2}', "seed": 3, "n_updates": 8, "run_id": "t",
-       "sigma": 20.0, "heartbeat_timeout": 1.0, "executor_wait": 30.0}
+       "sigma": [20.0], "heartbeat_timeout": 1.0, "executor_wait": 30.0}
 
 
 def in_process_curve(**params) -> tuple[list[float], np.ndarray]:
@@ -133,7 +133,8 @@ def test_executor_killed_mid_update_changes_nothing(after_sigkill, tmp_path, wat
     assert "arm_a is silent: considered dead" in out or "executor arm_a died" in out, out
     # The frozen executor held roll-outs of an update when it was killed: they were reissued to arm_b.
     reissued = [r for r in watcher.requests if r.attempt > 0]
-    assert reissued and all(r.executor_id == "arm_b" for r in reissued), [(r.update, r.rollout) for r in reissued]
+    assert reissued, "no roll-out was reissued: the kill did not land mid-update"
+    assert all(r.executor_id == "arm_b" for r in reissued), [(r.update, r.rollout) for r in reissued]
 
 
 def test_new_executor_joins_mid_run_and_gets_work(tmp_path, watcher, procs):
@@ -205,7 +206,7 @@ def test_malformed_requests_are_refused_with_reasons_and_the_executor_keeps_serv
 
 @pytest.mark.parametrize(
     ("params", "named"),
-    [({"sigma": -1.0}, "sigma"), ({"n_reuse": 20, "n_rollouts": 10}, "n_reuse"),
+    [({"sigma": [-1.0]}, "sigma"), ({"sigma": 20.0}, "sigma"), ({"n_reuse": 20, "n_rollouts": 10}, "n_reuse"),
      ({"task": "juggling"}, "task"), ({"task_params": "[1, 2]"}, "task_params"),
      ({"task_params": '{"n_links": 3}'}, "task_params")],
 )

@@ -10,7 +10,7 @@ pi2_learner:
     n_rollouts: 10          # K of the first update
     n_reuse: 5              # best roll-outs kept, costs recomputed (then 5 new per update)
     exploration: most_active
-    sigma: 15.0             # noise std in theta (forcing-term) units; 20 / 15 / 10 for 2 / 10 / 50 links
+    sigma: [15.0]           # noise std in theta (forcing-term) units; 20 / 15 / 10 for 2 / 10 / 50 links
     schedule: linear
     floor: 0.1
     min_executors: 1
