@@ -36,10 +36,12 @@ Wiring to a real robot, the parameters and a checklist: docs/hardware.md.
 
 from __future__ import annotations
 
+import faulthandler
 import json
 import math
 import os
 import queue
+import signal
 import socket
 import threading
 import time
@@ -347,7 +349,10 @@ class HardwareExecutorNode(Node):
         self._last_offset = 0.0                  # receipt time - header stamp of the latest JointState [s]
         self._armed = bool(p["armed_on_start"])
         self._disarm_reason = "" if self._armed else "not armed at start-up (armed_on_start: false)"
-        self._abort = threading.Event()
+        self._abort = threading.Event()  # wakes the worker; whether it applies is decided by the counter
+        self._aborts = 0                   # aborts so far; a job fails if it changed since the job began
+        self._job_aborts = 0
+        self._abort_reason = ""
         self._confirm = threading.Event()
         self._waiting_confirm = False
         self._moving = False
@@ -431,6 +436,8 @@ class HardwareExecutorNode(Node):
             vel = np.asarray(m.velocity, float)[order] if len(m.velocity) == len(names) else None
             if np.all(np.isfinite(pos)):
                 entry = (stamp, pos, vel if vel is not None and np.all(np.isfinite(vel)) else None)
+            else:
+                missing = ["(non-finite positions)"]
         elif not missing:
             missing = ["(position array shorter than name array)"]
         with self._lock:
@@ -445,6 +452,8 @@ class HardwareExecutorNode(Node):
         with self._lock:
             self._armed = False
             self._disarm_reason = why
+            self._aborts += 1
+            self._abort_reason = why
         self._abort.set()
         self._send_hold()
         self.get_logger().error(f"ABORT ({why}): holding position; roll-outs refused until ~/rearm")
@@ -573,8 +582,9 @@ class HardwareExecutorNode(Node):
         worst = 0.0
         try:
             while True:
-                if self._abort.wait(0.004):
-                    raise Failed(f"aborted during {what} ({self._disarm_reason})")
+                self._abort.wait(0.004)
+                if self._aborted():
+                    raise Failed(f"aborted during {what} ({self._abort_reason})")
                 now = self._now()
                 with self._lock:
                     receipt = self._last_receipt
@@ -624,8 +634,8 @@ class HardwareExecutorNode(Node):
             moved = True
         deadline = time.monotonic() + p["start_timeout"]
         while True:
-            if self._abort.is_set():
-                raise Failed(f"aborted while settling at the start ({self._disarm_reason})")
+            if self._aborted():
+                raise Failed(f"aborted while settling at the start ({self._abort_reason})")
             self._joint_state_problem()
             latest = self._latest()
             err = np.abs(latest[1] - start)
@@ -656,8 +666,8 @@ class HardwareExecutorNode(Node):
         """Wait until the robot has stopped (e.g. after a hold) before planning a move from where it is."""
         deadline = time.monotonic() + self.p["start_timeout"]
         while (speed := self._speed()) > self.p["start_velocity_tolerance"]:
-            if self._abort.is_set():
-                raise Failed(f"aborted while waiting for the robot to stop ({self._disarm_reason})")
+            if self._aborted():
+                raise Failed(f"aborted while waiting for the robot to stop ({self._abort_reason})")
             self._joint_state_problem()
             if time.monotonic() > deadline:
                 raise Refused(f"the robot did not come to rest within start_timeout "
@@ -678,8 +688,8 @@ class HardwareExecutorNode(Node):
         try:
             deadline = time.monotonic() + timeout
             while not self._confirm.wait(0.01):
-                if self._abort.is_set():
-                    raise Failed(f"aborted while waiting for confirmation ({self._disarm_reason})")
+                if self._aborted():
+                    raise Failed(f"aborted while waiting for confirmation ({self._abort_reason})")
                 if time.monotonic() > deadline:
                     raise Refused(f"no operator confirmation on {self.get_fully_qualified_name()}/confirm "
                                   f"within confirm_timeout {timeout} s")
@@ -710,11 +720,17 @@ class HardwareExecutorNode(Node):
         self._results.publish(result_to_msg(result, self.executor_id, job.context.attempt,
                                             time.perf_counter() - job.received))
 
+    def _aborted(self) -> bool:
+        """Whether an abort arrived since the current job began (a re-arm since then does not undo it)."""
+        with self._lock:
+            return self._aborts != self._job_aborts
+
     def _execute(self, job: _Job) -> None:
         m, request, context, task = job.msg, job.request, job.context, job.task
         ids = {"run_id": m.run_id, "update": int(m.update), "index": int(m.rollout)}
         with self._lock:
             armed, why = self._armed, self._disarm_reason
+            self._job_aborts = self._aborts
         if not armed:
             self._refuse(m, f"executor is disarmed ({why}): publish std_msgs/Empty on "
                             f"{self.get_fully_qualified_name()}/rearm to accept roll-outs again")
@@ -738,8 +754,8 @@ class HardwareExecutorNode(Node):
                 self._await_confirmation(job)
                 self._return_to_start(context.start)
             self._joint_state_problem()
-            if self._abort.is_set():
-                raise Failed(f"aborted before the roll-out started ({self._disarm_reason})")
+            if self._aborted():
+                raise Failed(f"aborted before the roll-out started ({self._abort_reason})")
             latest = self._latest()
             start_error = float(np.max(np.abs(latest[1] - context.start)))
             # Record at least 1.5 DMP steps past the end: the cost needs the sample at t_N = T + dt.
@@ -792,11 +808,10 @@ class HardwareExecutorNode(Node):
             f"{worst:.4f} rad")
 
     def close(self) -> None:
-        """Stop the worker; a motion in progress is stopped with a hold first (called by run_node)."""
-        if self._moving:
+        """Stop the worker; a roll-out in progress is aborted (hold) first (called by run_node)."""
+        if self._busy:
             self.abort("executor shutting down")
         self._stop.set()
-        self._abort.set()
         self._worker.join(timeout=5.0)
 
 
@@ -830,6 +845,8 @@ DESCRIPTION = (
 
 
 def main() -> int:
+    # Diagnostics: `kill -USR1 <pid>` prints every thread's stack (worker and ROS callbacks) to stderr.
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     return run_node(HardwareExecutorNode, "pi2_ros hardware_executor", DESCRIPTION, PARAMS)
 
 

@@ -20,9 +20,11 @@ The tests allow 1e-3 relative on the total and 5 % on the acceleration term.
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import time
+import uuid
 from pathlib import Path
 
 import numpy as np
@@ -61,10 +63,16 @@ EXE = "/hardware_executor"
 PARAMS_2DOF = {"n_dofs": 2}
 ENV = {"RCUTILS_LOGGING_BUFFERED_STREAM": "0", "PYTHONUNBUFFERED": "1"}
 OK, FAILED, REFUSED = RolloutResult.STATUS_OK, RolloutResult.STATUS_FAILED, RolloutResult.STATUS_REFUSED
+# Requests name this executor and results are matched on it and the run id, so that an executor of a
+# concurrent run that happens to share the ROS domain can neither take nor answer them.
+EXECUTOR_ID = f"hwtest_{os.getpid()}_{uuid.uuid4().hex[:8]}"
+RUN_ID = EXECUTOR_ID
 
 
 def _node_process(name: str, module: str, tmp_path: Path, *params: str) -> NodeProcess:
     argv = [sys.executable, "-m", module, "--ros-args", "--params-file", str(CONFIG)]
+    if module == "pi2_ros.hardware_executor":
+        params = (f"executor_id:={EXECUTOR_ID}", *params)
     for p in params:
         argv += ["-p", p]
     return NodeProcess(name, argv, log_path=tmp_path / f"{name}.log", env=ENV)
@@ -76,9 +84,9 @@ def _request(task_params: dict, rollout: int, theta: np.ndarray | None = None, e
     task = make_task("viapoint", task_params)
     theta = task.initial_theta() if theta is None else theta
     eps = np.zeros((task.dmp_config.n_steps, *theta.shape)) if eps is None else eps
-    core = CoreRequest(run_id="hwtest", update=0, index=rollout, theta=theta, eps=eps)
+    core = CoreRequest(run_id=RUN_ID, update=0, index=rollout, theta=theta, eps=eps)
     ctx = RequestContext(task="viapoint", task_params=task_params, dmp=task.dmp(), start=task.start,
-                         goal=task.goal, return_trajectory=return_trajectory)
+                         goal=task.goal, executor_id=EXECUTOR_ID, return_trajectory=return_trajectory)
     return request_to_msg(core, ctx), core, task
 
 
@@ -93,17 +101,22 @@ class Operator:
         self.trajectories: list[JointTrajectory] = []
         self.states: list[tuple[float, np.ndarray]] = []
         self.prompts: list[str] = []
+        self.watched: list[NodeProcess] = []  # executor processes to diagnose when a result is missing
         n = self.node
         self.requests = n.create_publisher(type(_request(PARAMS_2DOF, 0)[0]), REQUESTS, WORK_QOS)
         self.abort_pub = n.create_publisher(Empty, "/pi2/abort", OPERATOR_QOS)
         self.rearm_pub = n.create_publisher(Empty, f"{EXE}/rearm", OPERATOR_QOS)
         self.confirm_pub = n.create_publisher(Empty, f"{EXE}/confirm", OPERATOR_QOS)
         self.state_pub = n.create_publisher(JointState, "/joint_states", COMMAND_QOS)
-        self.result_sub = n.create_subscription(RolloutResult, RESULTS, self.results.append, WORK_QOS)
+        self.result_sub = n.create_subscription(RolloutResult, RESULTS, self._on_result, WORK_QOS)
         self.traj_sub = n.create_subscription(JointTrajectory, TRAJ, self.trajectories.append, COMMAND_QOS)
         self.state_sub = n.create_subscription(JointState, "/joint_states", self._on_state, JOINT_STATE_QOS)
         n.create_subscription(String, f"{EXE}/confirm_prompt", lambda m: self.prompts.append(m.data),
                               PROMPT_QOS)
+
+    def _on_result(self, m: RolloutResult) -> None:
+        if m.run_id == RUN_ID and m.executor_id == EXECUTOR_ID:
+            self.results.append(m)
 
     def _on_state(self, m: JointState) -> None:
         self.states.append((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, np.array(m.position)))
@@ -126,6 +139,10 @@ class Operator:
                              and self.result_sub.get_publisher_count() >= 1
                              and self.traj_sub.get_publisher_count() >= 1, 30)
         assert ok, f"executor never connected\n{executor.output()}"
+        # /pi2/abort may have other subscribers: wait for ours to be on the graph.
+        ours = lambda: any(i.node_name == "hardware_executor"  # noqa: E731
+                           for i in self.node.get_subscriptions_info_by_topic("/pi2/abort"))
+        assert self.spin_until(ours, 30), executor.output()
         if robot is not None:
             for text in ("controller connected", "joint states ok"):
                 assert self.spin_until(lambda t=text: t in executor.output(), 30), executor.output()
@@ -135,7 +152,12 @@ class Operator:
 
     def result(self, rollout: int, timeout: float = 20.0) -> RolloutResult:
         found = lambda: [r for r in self.results if r.rollout == rollout]  # noqa: E731
-        assert self.spin_until(lambda: found(), timeout), f"no result for roll-out {rollout}"
+        if not self.spin_until(lambda: found(), timeout):
+            for proc in self.watched:  # the executor prints every thread's stack on SIGUSR1
+                proc.signal_group(signal.SIGUSR1)
+            time.sleep(1.0)
+            logs = "\n".join(p.output() for p in self.watched)
+            raise AssertionError(f"no result for roll-out {rollout}\n{logs}")
         return found()[0]
 
     def close(self) -> None:
@@ -229,6 +251,11 @@ def test_help_and_bad_parameters(tmp_path):
     for name in ("velocity_max", "joint_state_timeout", "confirm_each_rollout", "abort_topic",
                  "return_velocity", "start_tolerance"):
         assert name in out
+    # What `ros2 run pi2_ros hardware_executor` resolves to: <prefix>/lib/pi2_ros/hardware_executor.
+    wrapper = Path(sys.prefix) / "lib" / "pi2_ros" / "hardware_executor"
+    if wrapper.exists():
+        out = subprocess.run([str(wrapper), "--help"], capture_output=True, text=True, timeout=60)
+        assert out.returncode == 0 and "abort_topic" in out.stdout, out.stderr
     bad = subprocess.run([sys.executable, "-m", "pi2_ros.hardware_executor", "--ros-args", "--params-file",
                           str(CONFIG), "-p", "velocity_max:=[1.0]"], capture_output=True, text=True,
                          timeout=60, env={**os.environ, **ENV})
@@ -244,6 +271,7 @@ def test_rollouts_end_to_end_with_return_to_start_limits_and_malformed(tmp_path,
     executor = _node_process("hardware_executor", "pi2_ros.hardware_executor", tmp_path,
                              "return_velocity:=4.0", "return_min_duration:=0.3")
     try:
+        operator.watched.append(executor)
         operator.wait_for_executor(executor, robot)
 
         # 1. The noiseless roll-out from the start: one trajectory, measured cost ~ simulated cost.
@@ -330,23 +358,29 @@ def test_abort_stops_motion_and_refuses_until_rearmed(tmp_path, operator):
     executor = _node_process("hardware_executor", "pi2_ros.hardware_executor", tmp_path,
                              "return_velocity:=4.0", "return_min_duration:=0.3")
     try:
+        operator.watched.append(executor)
         operator.wait_for_executor(executor, robot)
-        slow = {"n_dofs": 2, "duration": 2.0}
+        slow = {"n_dofs": 2, "duration": 3.0}
         msg, _, task = _request(slow, 0)
         operator.send(msg)
-        # Abort once the arm is visibly moving (well before the 2 s roll-out ends).
-        assert operator.spin_until(lambda: operator.states and operator.states[-1][1][1] > 0.15, 10)
+        # Abort 0.8 s into the 3 s roll-out, timed from the trajectory's own start stamp (the test's view of
+        # the joint states may lag under load, the stamp does not).
+        assert operator.spin_until(lambda: len(operator.trajectories) == 1, 10)
+        stamp = operator.trajectories[0].header.stamp
+        t_start = stamp.sec + stamp.nanosec * 1e-9
+        clock = operator.node.get_clock()
+        assert operator.spin_until(lambda: clock.now().nanoseconds * 1e-9 >= t_start + 0.8, 5)
         operator.abort_pub.publish(Empty())
         t_abort = time.monotonic()
         r = operator.result(0, timeout=5)
-        assert r.status == FAILED and "aborted" in r.message, r.message
-        assert time.monotonic() - t_abort < 1.0
+        assert r.status == FAILED and "aborted during the roll-out" in r.message, r.message
+        assert time.monotonic() - t_abort < 3.0  # (the executor reacts within ms; this is the test's view)
         assert operator.spin_until(lambda: len(operator.trajectories) == 2, 2)
         hold = operator.trajectories[1]
         assert len(hold.points) == 1 and np.allclose(hold.points[0].velocities, 0)
         assert _duration(hold) <= 0.05 + 1e-9
         stopped_at = np.array(hold.points[0].positions)
-        assert stopped_at[1] < task.goal[1] - 0.3
+        assert 0.05 < stopped_at[1] < task.goal[1] - 0.3  # it had moved, and stopped far from the goal
         # Motion stopped: over the next 0.3 s the arm stays where the hold put it.
         operator.spin_for(0.2)
         n0 = len(operator.states)
@@ -373,6 +407,16 @@ def test_abort_stops_motion_and_refuses_until_rearmed(tmp_path, operator):
         assert len(operator.trajectories) == 4
         assert np.allclose(operator.trajectories[2].points[-1].positions, task.start)
         _assert_close_to_simulation(r, run_rollout(task, core))
+
+        # An abort during the return to start fails that roll-out too.
+        msg, _, _ = _request(PARAMS_2DOF, 3)
+        operator.send(msg)
+        assert operator.spin_until(lambda: len(operator.trajectories) == 5, 10)  # the return move
+        operator.abort_pub.publish(Empty())
+        r = operator.result(3, timeout=5)
+        assert r.status == FAILED and "aborted during the return to start" in r.message, r.message
+        assert operator.spin_until(lambda: len(operator.trajectories) == 6, 2)
+        assert len(operator.trajectories[5].points) == 1  # the hold, and no roll-out trajectory
     finally:
         _stop_all(executor, robot)
 
@@ -382,6 +426,7 @@ def test_confirmation_timeout_refuses_and_confirmation_runs(tmp_path, operator):
     executor = _node_process("hardware_executor", "pi2_ros.hardware_executor", tmp_path,
                              "confirm_each_rollout:=true", "confirm_timeout:=1.0")
     try:
+        operator.watched.append(executor)
         operator.wait_for_executor(executor, robot)
         msg, _, _ = _request(PARAMS_2DOF, 0)
         operator.send(msg)
@@ -406,6 +451,7 @@ def test_missing_stale_and_incomplete_joint_states_are_refused(tmp_path, operato
     executor = _node_process("hardware_executor", "pi2_ros.hardware_executor", tmp_path,
                              "joint_state_timeout:=0.3")
     try:
+        operator.watched.append(executor)
         operator.wait_for_executor(executor)
         assert operator.spin_until(lambda: operator.state_pub.get_subscription_count() >= 2, 30)
 
@@ -448,6 +494,7 @@ def test_cost_is_measured_and_tracking_error_stops(tmp_path, operator):
     executor = _node_process("hardware_executor", "pi2_ros.hardware_executor", tmp_path,
                              "tracking_tolerance:=0.1", "return_velocity:=2.0", "return_min_duration:=0.3")
     try:
+        operator.watched.append(executor)
         operator.wait_for_executor(executor, robot)
         # The 0.5 s roll-out peaks at ~5.7 rad/s: a 30 ms lag is ~0.17 rad behind, beyond 0.1 rad.
         msg, _, _ = _request(PARAMS_2DOF, 0)
