@@ -29,7 +29,7 @@ def ros_bag(tmp_path_factory):
     before = shm_segments()
     ex = executor(tmp)
     try:
-        ln = learner(tmp, "learner", n_updates=4, sigma=5.0, bag=tmp / "run")
+        ln = learner(tmp, "learner", n_updates=4, bag=tmp / "run")
         assert ln.wait(60) == 0, ln.output()
     finally:
         ex.stop()

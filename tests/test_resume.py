@@ -74,7 +74,7 @@ def test_resume_refuses_a_learner_that_is_not_the_recorded_one():
 def _learner(tmp_path: Path, name: str, **params: object):
     from test_recover import learner
 
-    return learner(tmp_path, name, n_updates=8, sigma=5.0, **params)
+    return learner(tmp_path, name, n_updates=8, **params)
 
 
 def test_resumed_run_over_ros_equals_the_uninterrupted_run(tmp_path, capsys):

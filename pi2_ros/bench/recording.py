@@ -95,6 +95,14 @@ def rerecord_seconds(bag_path: Path, work: Path, repeats: int = 3) -> float:
     return best
 
 
+def _sigma(value: float) -> Any:
+    """The learner's 'sigma' parameter in the type it declares (a number, or a list of per-DOF values)."""
+    from pi2_ros.learner_node import PARAMS
+
+    default = next(p.default for p in PARAMS if p.name == "sigma")
+    return [float(value)] if isinstance(default, list) else float(value)
+
+
 def run_case(name: str, case: dict[str, Any], repeats: int, work: Path) -> dict[str, Any]:
     import yaml
 
@@ -114,7 +122,8 @@ def run_case(name: str, case: dict[str, Any], repeats: int, work: Path) -> dict[
                 tag = f"{name}_{rep}_{'bag' if with_bag else 'nobag'}"
                 params = {
                     "task": case["task"], "task_params": json.dumps(case["task_params"]),
-                    "n_updates": case["n_updates"], "sigma": case["sigma"], "seed": rep, "run_id": tag,
+                    "n_updates": case["n_updates"], "sigma": _sigma(case["sigma"]), "seed": rep,
+                    "run_id": tag,
                     "min_executors": case["executors"], "executor_wait": 120.0,
                 }
                 if with_bag:

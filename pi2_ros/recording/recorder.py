@@ -18,6 +18,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from rclpy.serialization import serialize_message
+
 from pi2_ros.parameters import ParameterError
 from pi2_ros.recording.types import msgdef, msgtype_of, qos_to_rosbags, topic_qos
 
@@ -45,7 +47,6 @@ class BagRecorder:
     """
 
     def __init__(self, path: Path, fsync: bool = False) -> None:
-        from rclpy.serialization import serialize_message  # noqa: F401 -- imported once, here
         from rosbags.rosbag2 import StoragePlugin, Writer
 
         t0 = time.perf_counter()
@@ -64,10 +65,10 @@ class BagRecorder:
             msgdef(name)
         #: seconds spent creating the bag and loading the message definitions (before any message).
         self.setup_seconds = time.perf_counter() - t0
-        #: seconds spent inside record / end_trial / close (serializing, writing, closing chunks, flushing).
+        #: seconds spent inside record / end_trial (serializing, writing, closing chunks, flushing).
         self.busy_seconds = 0.0
-        #: the same, as CPU time of the recording thread (what recording costs without preemption noise).
-        self.busy_cpu_seconds = 0.0
+        #: seconds spent in :meth:`close` (summary, footer, metadata.yaml), after the run.
+        self.close_seconds = 0.0
 
     @property
     def mcap_path(self) -> Path:
@@ -86,9 +87,7 @@ class BagRecorder:
 
     def record(self, topic: str, message: Any) -> None:
         """Append ``message`` (any rclpy message object) on ``topic``, stamped with the current time."""
-        from rclpy.serialization import serialize_message
-
-        t0, c0 = time.perf_counter(), time.thread_time()
+        t0 = time.perf_counter()
         if self._writer.storage is None:
             raise RuntimeError(f"bag {self.path} is closed")
         found = self._connections.get(topic)
@@ -102,11 +101,10 @@ class BagRecorder:
         self._writer.write(conn, stamp, serialize_message(message))
         self.counts[topic] = self.counts.get(topic, 0) + 1
         self.busy_seconds += time.perf_counter() - t0
-        self.busy_cpu_seconds += time.thread_time() - c0
 
     def end_trial(self) -> None:
         """Make everything recorded so far durable: close the MCAP chunk and flush the file."""
-        t0, c0 = time.perf_counter(), time.thread_time()
+        t0 = time.perf_counter()
         storage = self._writer.storage
         if storage is None:
             return
@@ -119,21 +117,18 @@ class BagRecorder:
         if self.fsync:
             os.fsync(storage.bio.fileno())
         self.busy_seconds += time.perf_counter() - t0
-        self.busy_cpu_seconds += time.thread_time() - c0
 
     def close(self) -> None:
         """Finish the bag: summary, footer, metadata.yaml. Idempotent."""
         if self._writer.storage is None:
             return
-        t0, c0 = time.perf_counter(), time.thread_time()
+        t0 = time.perf_counter()
         for key, value in self.custom_data.items():
             self._writer.set_custom_data(key, value)
-        self.busy_seconds += time.perf_counter() - t0
-        self.busy_cpu_seconds += time.thread_time() - c0
         self._writer.set_custom_data("pi2.recording_seconds", f"{self.busy_seconds:.6f}")
-        self._writer.set_custom_data("pi2.recording_cpu_seconds", f"{self.busy_cpu_seconds:.6f}")
         self._writer.set_custom_data("pi2.recording_setup_seconds", f"{self.setup_seconds:.6f}")
         self._writer.close()
+        self.close_seconds = time.perf_counter() - t0
 
     def __enter__(self) -> BagRecorder:
         return self
