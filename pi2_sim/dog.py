@@ -262,7 +262,8 @@ class DogTask(_task_base()):
         fit_method: "positions" (least squares on the integrated positions, see
             ``dog_demonstration.fit_dmp_to_positions``), or "lwr" / "lstsq" (DMP.fit on the forcing term).
         goal_x: x of the nose goal in the terminal cost.
-        nodes: the demonstration's ``JumpNodes`` (default: ``dog_demonstration.DEMO_NODES``).
+        nodes: the demonstration's ``JumpNodes`` or a dict of its fields (default:
+            ``dog_demonstration.DEMO_NODES``).
 
     The DMPs run for ``MOVEMENT_S`` = 1 s at the control step DT = 1/240 s (N = 241 samples); the roll-out
     then holds the last DMP position until 2 s so that the landing has settled when the nose is read.
@@ -278,6 +279,8 @@ class DogTask(_task_base()):
 
         self.goal_x = float(goal_x)
         self.dmp_config = DMPConfig(n_dofs=N_DOFS, n_bases=int(n_bases), duration=demo.MOVEMENT_S, dt=DT)
+        if isinstance(nodes, dict):  # task parameters travel as JSON
+            nodes = demo.JumpNodes(**nodes)
         self.nodes = demo.DEMO_NODES if nodes is None else nodes
         y, yd, ydd = demo.demo_trajectory(self.nodes, DT)
         self._dmp = DMP(self.dmp_config)

@@ -7,7 +7,9 @@ imageio-ffmpeg (which ships its own ffmpeg binary).
 Functions a report command can call:
 
 * ``render_dog_strip(theta_before, theta_after, path)`` -- two rows of snapshots at the same times;
-* ``render_dog_video(theta, path)`` -- the whole 2 s roll-out at 30 frames per second.
+* ``render_dog_video(theta, path)`` -- the whole 2 s roll-out at 30 frames per second;
+* ``render_strip(task, theta, path)`` / ``render_video(task, theta, path)`` -- one roll-out, the form
+  ``pi2 report`` calls.
 """
 
 from __future__ import annotations
@@ -19,7 +21,14 @@ import numpy as np
 
 from pi2_sim import dog as D
 
-__all__ = ["STRIP_TIMES", "render_dog_frames", "render_dog_strip", "render_dog_video"]
+__all__ = [
+    "STRIP_TIMES",
+    "render_dog_frames",
+    "render_dog_strip",
+    "render_dog_video",
+    "render_strip",
+    "render_video",
+]
 
 #: Snapshot times [s] of the strip: stand, crouch, push, flight, landing, settled.
 STRIP_TIMES = (0.0, 0.30, 0.42, 0.55, 0.75, 2.0)
@@ -95,25 +104,14 @@ def render_dog_frames(
             task.close()
 
 
-def render_dog_strip(
-    theta_before: np.ndarray,
-    theta_after: np.ndarray,
-    path: str | Path,
-    times: Sequence[float] = STRIP_TIMES,
-    labels: tuple[str, str] = ("before learning", "after learning"),
-) -> Path:
-    """Two rows of snapshots (before / after) at ``times``, like the paper's Fig. 3; writes a PNG."""
+def _strip_figure(rows, labels, times, path: str | Path) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    task = D.DogTask()
-    try:
-        rows = [render_dog_frames(th, times=times, task=task) for th in (theta_before, theta_after)]
-    finally:
-        task.close()
-    fig, axes = plt.subplots(2, len(times), figsize=(2.6 * len(times), 4.6))
+    fig, axes = plt.subplots(len(rows), len(times), figsize=(2.6 * len(times), 2.3 * len(rows) + 0.3))
+    axes = np.atleast_2d(axes)
     for r, ((frames, meas), label) in enumerate(zip(rows, labels, strict=True)):
         for c, (frame, t) in enumerate(zip(frames, times, strict=True)):
             ax = axes[r, c]
@@ -133,14 +131,52 @@ def render_dog_strip(
     return path
 
 
+def render_dog_strip(
+    theta_before: np.ndarray,
+    theta_after: np.ndarray,
+    path: str | Path,
+    times: Sequence[float] = STRIP_TIMES,
+    labels: tuple[str, str] = ("before learning", "after learning"),
+    task: D.DogTask | None = None,
+) -> Path:
+    """Two rows of snapshots (before / after) at ``times``, like the paper's Fig. 3; writes a PNG."""
+    own = task is None
+    task = D.DogTask() if own else task
+    try:
+        rows = [render_dog_frames(th, times=times, task=task) for th in (theta_before, theta_after)]
+    finally:
+        if own:
+            task.close()
+    return _strip_figure(rows, labels, times, path)
+
+
+def render_strip(
+    task: D.DogTask | None, theta: np.ndarray, path: str | Path, times: Sequence[float] = STRIP_TIMES
+) -> Path:
+    """One row of snapshots of ``theta``'s roll-out (the form ``pi2 report`` calls: task, theta, path)."""
+    own = task is None
+    task = D.DogTask() if own else task
+    try:
+        rows = [render_dog_frames(theta, times=times, task=task)]
+    finally:
+        if own:
+            task.close()
+    return _strip_figure(rows, ("roll-out",), times, path)
+
+
 def render_dog_video(
-    theta: np.ndarray, path: str | Path, fps: int = 30, width: int = 320, height: int = 240
+    theta: np.ndarray,
+    path: str | Path,
+    fps: int = 30,
+    width: int = 320,
+    height: int = 240,
+    task: D.DogTask | None = None,
 ) -> Path:
     """The noiseless 2 s roll-out of ``theta`` as an MP4 (or GIF, by the suffix of ``path``)."""
     import imageio.v2 as imageio
 
     every = max(1, round(D.SIM_HZ / fps))
-    frames, _ = render_dog_frames(theta, every=every, width=width, height=height)
+    frames, _ = render_dog_frames(theta, every=every, width=width, height=height, task=task)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.suffix.lower() == ".gif":
@@ -150,3 +186,8 @@ def render_dog_video(
             for f in frames:
                 w.append_data(f)
     return path
+
+
+def render_video(task: D.DogTask | None, theta: np.ndarray, path: str | Path) -> Path:
+    """``render_dog_video`` in the form ``pi2 report`` calls (task, theta, path)."""
+    return render_dog_video(theta, path, task=task)

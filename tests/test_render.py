@@ -38,3 +38,8 @@ def test_strip_png_and_mp4_are_written(tmp_path, task):
     mp4 = render.render_dog_video(theta, tmp_path / "jump.mp4", fps=10, width=96, height=72)
     assert mp4.stat().st_size > 1000
     assert b"ftyp" in mp4.read_bytes()[:32]
+
+
+def test_report_form_one_row_strip(tmp_path, task):
+    png = render.render_strip(task, task.initial_theta(), tmp_path / "one.png", times=(0.0, 2.0))
+    assert png.stat().st_size > 1000
