@@ -117,11 +117,62 @@ def test_callbacks_order_and_stop():
         def on_end(self, learner):
             events.append("end")
 
-    curve = make_learner(n_updates=10, callbacks=[Rec()]).learn()
+    curve = make_learner(n_updates=10, callbacks=[Rec()], pipeline_evaluation=False).learn()
     assert events == [
         "eval", "start", "rollouts10", "eval", "update0", "rollouts5", "eval", "update1", "end"
     ]
     assert len(curve) == 3
+    # Pipelined: each evaluation carries the next update's new roll-outs in the same batch.
+    events.clear()
+    curve = make_learner(n_updates=10, callbacks=[Rec()]).learn()
+    assert events == ["eval", "start", "eval", "update0", "eval", "update1", "end"]
+    assert len(curve) == 3
+
+
+class _Batches:
+    """Serial execution that remembers the size of every batch."""
+
+    def __init__(self, task):
+        self.inner = SerialExecutor(task)
+        self.sizes = []
+
+    def execute(self, requests):
+        self.sizes.append(len(requests))
+        return self.inner.execute(requests)
+
+
+def test_pipelined_evaluation_is_bit_identical_and_halves_the_batches():
+    task = small_task()
+    plain_ex, piped_ex = _Batches(task), _Batches(task)
+    plain = make_learner(seed=5, task=task, executor=plain_ex, n_updates=6, pipeline_evaluation=False)
+    piped = make_learner(seed=5, task=task, executor=piped_ex, n_updates=6)
+    assert plain.learn() == piped.learn()
+    assert np.array_equal(plain.theta, piped.theta)
+    assert plain.curve_rollouts == piped.curve_rollouts
+    assert len(plain_ex.sizes) == 13 and plain_ex.sizes[:3] == [1, 10, 1]
+    assert piped_ex.sizes == [11] + [6] * 5 + [1]
+
+
+def test_resume_from_a_state_holding_prefetched_rollouts_is_bit_identical():
+    full = make_learner(seed=12, n_updates=6)
+    full_curve = full.learn()
+    first = make_learner(seed=12, n_updates=6)
+    snapshots = []
+
+    class Snap(Callback):
+        def on_update(self, learner, info):
+            if info.update == 2:
+                snapshots.append(json.loads(json.dumps(learner.state().to_dict())))
+                return False
+            return None
+
+    first.callbacks.append(Snap())
+    first.learn()
+    assert snapshots[0]["prefetched"] is not None, "the snapshot should carry the prefetched roll-outs"
+    resumed = make_learner(seed=999, n_updates=6, state=LearnerState.from_dict(snapshots[0]))
+    resumed.learn(3)
+    assert resumed.curve == full_curve
+    assert np.array_equal(resumed.theta, full.theta)
 
 
 def test_resume_from_state_is_bit_identical():
@@ -167,9 +218,10 @@ def test_nan_cost_from_task_names_rollout():
 
         def execute(self, requests):
             out = self.inner.execute(requests)
-            if not requests[0].evaluation:
-                out[2].state_costs = out[2].state_costs.copy()
-                out[2].state_costs[4] = np.nan
+            for req, res in zip(requests, out, strict=True):
+                if not req.evaluation and req.index == 2:
+                    res.state_costs = res.state_costs.copy()
+                    res.state_costs[4] = np.nan
             return out
 
     task = small_task()

@@ -62,6 +62,10 @@ class LearnerConfig:
         evaluate: run the noiseless roll-out after every update (and one before the first).
         run_id: written into every request.
         keep_trajectories: ask executors to return trajectories (kept on the results passed to callbacks).
+        pipeline_evaluation: run the noiseless roll-out of theta_{u+1} in one batch with the new roll-outs of
+            update u+1 (both need only theta_{u+1}). Results are bit-identical either way (the generator is
+            drawn in the same order); executors spread over more machines get one batch per update instead
+            of two, which halves the round trips and lets 2 executors share 6 roll-outs instead of 5 + 1.
     """
 
     n_updates: int = 100
@@ -71,6 +75,7 @@ class LearnerConfig:
     evaluate: bool = True
     run_id: str = "run"
     keep_trajectories: bool = False
+    pipeline_evaluation: bool = True
 
     def __post_init__(self) -> None:
         if self.n_rollouts < 1:
@@ -142,6 +147,9 @@ class LearnerState:
         rng_state: ``Generator.bit_generator.state``; updater_state / exploration_state: their state dicts.
         curve: noiseless costs, curve[0] before the first update, curve[u] after update u.
         curve_rollouts: roll-outs executed when each curve entry was measured.
+        prefetched: the next update's roll-outs already executed with the last evaluation (pipelining):
+            {"eps": (K, N, D, B) as shape/data, "seeds": [...], "results": [{status, message, state_costs,
+            terminal_cost, measurements}]}, or None.
     """
 
     theta: np.ndarray
@@ -155,6 +163,7 @@ class LearnerState:
     exploration_state: dict[str, Any] = field(default_factory=dict)
     curve: list[float] = field(default_factory=list)
     curve_rollouts: list[int] = field(default_factory=list)
+    prefetched: dict[str, Any] | None = None
 
     _ARRAYS = ("theta", "reuse_eps", "reuse_state_costs", "reuse_terminal_costs")
 
@@ -241,6 +250,7 @@ class Learner:
         self.basis = task.basis_vectors()
         self.activations = task.activations()
         self.control_weights = np.asarray(task.control_weights(), dtype=float)
+        self._prefetched: tuple[list[RolloutRequest], list[RolloutResult]] | None = None
         n, d, b = self._shape
         if state is None:
             self.theta = np.array(task.initial_theta(), dtype=float)
@@ -272,7 +282,43 @@ class Learner:
             exploration_state=self.exploration.state_dict(),
             curve=list(self.curve),
             curve_rollouts=list(self.curve_rollouts),
+            prefetched=self._prefetched_dict(),
         )
+
+    def _prefetched_dict(self) -> dict[str, Any] | None:
+        if self._prefetched is None:
+            return None
+        requests, results = self._prefetched
+        eps = np.array([r.eps for r in requests], dtype=float)
+        return {
+            "update": int(requests[0].update),
+            "eps": {"shape": list(eps.shape), "data": eps.ravel().tolist()},
+            "seeds": [r.seed for r in requests],
+            "results": [
+                {"status": r.status, "message": r.message, "state_costs": np.asarray(r.state_costs).tolist(),
+                 "terminal_cost": float(r.terminal_cost), "measurements": dict(r.measurements)}
+                for r in results
+            ],
+        }
+
+    def _load_prefetched(self, data: dict[str, Any] | None) -> None:
+        if data is None:
+            self._prefetched = None
+            return
+        eps = np.asarray(data["eps"]["data"], dtype=float).reshape(data["eps"]["shape"])
+        u = int(data["update"])
+        requests = [
+            RolloutRequest(self.config.run_id, u, k, self.theta.copy(), eps[k], seed=data["seeds"][k])
+            for k in range(len(eps))
+        ]
+        results = [
+            RolloutResult(
+                self.config.run_id, u, k, r["status"], r["message"], np.asarray(r["state_costs"], float),
+                float(r["terminal_cost"]), dict(r["measurements"]),
+            )
+            for k, r in enumerate(data["results"])
+        ]
+        self._prefetched = (requests, results)
 
     def load_state(self, state: LearnerState) -> None:
         """Restore a snapshot taken by :meth:`state` (possibly after a JSON round trip)."""
@@ -300,6 +346,7 @@ class Learner:
         self.exploration.load_state_dict(state.exploration_state)
         self.curve = [float(c) for c in state.curve]
         self.curve_rollouts = [int(c) for c in state.curve_rollouts]
+        self._load_prefetched(state.prefetched)
 
     # --- loop -----------------------------------------------------------------------------------------
 
@@ -317,8 +364,12 @@ class Learner:
             cb.on_rollouts(self, requests, results)
         return results
 
-    def evaluate(self) -> tuple[float, RolloutResult]:
-        """Noiseless roll-out with the current theta; returns (cost R of Table I step 6, result)."""
+    def evaluate(self, prefetch: bool = False) -> tuple[float, RolloutResult]:
+        """Noiseless roll-out with the current theta; returns (cost R of Table I step 6, result).
+
+        With ``prefetch`` the new roll-outs of the next update (which need only the current theta) run in the
+        same batch and are kept for :meth:`step` (see ``LearnerConfig.pipeline_evaluation``).
+        """
         n = self._shape[0]
         req = RolloutRequest(
             run_id=self.config.run_id,
@@ -329,7 +380,9 @@ class Learner:
             seed=int(self.rng.integers(0, 2**63 - 1)),
             evaluation=True,
         )
-        (res,) = self._execute([req])
+        batch = [req] + (self._sample_requests() if prefetch else [])
+        res, *rest = self._execute(batch)
+        self._prefetched = (batch[1:], rest) if prefetch else None
         if not res.ok:
             raise RuntimeError(f"evaluation roll-out after update {self.update} failed: {res.message}")
         q = np.asarray(res.state_costs, dtype=float).reshape(1, -1)
@@ -340,8 +393,9 @@ class Learner:
         )[0]
         return float(cost), res
 
-    def step(self) -> UpdateInfo:
-        """Run one update; returns what happened."""
+    def _sample_requests(self) -> list[RolloutRequest]:
+        """The new roll-outs of update ``self.update``: noise from the updater's ``propose`` hook, else the
+        exploration model, and a task seed each."""
         cfg = self.config
         n, d, b = self._shape
         u = self.update
@@ -353,11 +407,27 @@ class Learner:
         if eps_new.shape != (n_new, n, d, b):
             raise ValueError(f"exploration noise must be {(n_new, n, d, b)}, got {eps_new.shape}")
         seeds = self.rng.integers(0, 2**63 - 1, size=n_new)
-        requests = [
+        return [
             RolloutRequest(cfg.run_id, u, k, self.theta.copy(), eps_new[k], seed=int(seeds[k]))
             for k in range(n_new)
         ]
-        results = self._execute(requests)
+
+    def step(self, prefetch_next: bool = False) -> UpdateInfo:
+        """Run one update; returns what happened.
+
+        ``prefetch_next``: run the next update's new roll-outs with this update's evaluation (pipelining).
+        """
+        cfg = self.config
+        n, d, b = self._shape
+        u = self.update
+        if self._prefetched is not None and self._prefetched[0] and self._prefetched[0][0].update == u:
+            requests, results = self._prefetched
+        else:
+            requests = self._sample_requests()
+            results = self._execute(requests)
+        self._prefetched = None
+        n_new = len(requests)
+        eps_new = np.array([r.eps for r in requests], dtype=float)
         self.n_rollouts += n_new
         ok = [k for k, r in enumerate(results) if r.ok]
         for k in ok:
@@ -403,7 +473,7 @@ class Learner:
 
         eval_cost, eval_res = (None, None)
         if cfg.evaluate:
-            eval_cost, eval_res = self.evaluate()
+            eval_cost, eval_res = self.evaluate(prefetch=prefetch_next)
             self.curve.append(eval_cost)
             self.curve_rollouts.append(self.n_rollouts)
         return UpdateInfo(
@@ -424,14 +494,15 @@ class Learner:
         """Run ``n_updates`` (default config.n_updates) updates; returns the learning curve (noiseless costs,
         the first entry before any update when the run starts fresh)."""
         n_updates = self.config.n_updates if n_updates is None else n_updates
+        pipeline = self.config.pipeline_evaluation and self.config.evaluate
         if self.config.evaluate and not self.curve:
-            cost, _ = self.evaluate()
+            cost, _ = self.evaluate(prefetch=pipeline and n_updates > 0)
             self.curve.append(cost)
             self.curve_rollouts.append(self.n_rollouts)
         for cb in self.callbacks:
             cb.on_start(self)
-        for _ in range(n_updates):
-            info = self.step()
+        for i in range(n_updates):
+            info = self.step(prefetch_next=pipeline and i < n_updates - 1)
             stop = False
             for cb in self.callbacks:
                 if cb.on_update(self, info) is False:
