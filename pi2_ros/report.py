@@ -8,9 +8,10 @@ From each bag (several bags share one figure, for comparison):
 - ``summary.md``: one row per bag (run, task, algorithm, seed, updates, roll-outs, initial / final / best
   cost, wall time, final measurements), also printed;
 - for the via-point arm ``movement_<bag>.png``: end-effector path of the initial and the learned policy with
-  the learned arm drawn stroboscopically (kinematics from :mod:`pi2_sim.viapoint`); for the dog, the
-  initial and learned jump as a picture strip / short video made by :mod:`pi2_sim.render`. When a drawing
-  module is missing in this build the report says so (in its notes and summary.md) and goes on.
+  the learned arm drawn stroboscopically (kinematics from :mod:`pi2_sim.viapoint`); for the dog
+  ``dog_<bag>.png``, the initial and the learned jump as two rows of snapshots at the same times
+  (:func:`pi2_sim.render.render_dog_strip`), and with ``--video`` one MP4 each (``render_video``). When a
+  drawing module is missing in this build the report says so (in its notes and summary.md) and goes on.
 
 Movements are recomputed in process from the recorded theta (the simulators are deterministic).
 matplotlib runs with the Agg backend (no display needed).
@@ -194,22 +195,31 @@ def dog_movement(run: Any, task: Any, out: Path, video: bool, notes: list[str]) 
     thetas = {"initial": _theta(first, cfg.n_dofs, cfg.n_bases),
               "learned": _theta(run.updates[-1], cfg.n_dofs, cfg.n_bases)}
     written: list[Path] = []
-    strip = getattr(render, "render_strip", None) or getattr(render, "strip", None)
-    vid = getattr(render, "render_video", None) or getattr(render, "video", None)
-    if strip is None:
-        notes.append(f"{run.path.name}: pi2_sim.render has no strip function (render_strip); no dog picture")
-    for name, theta in thetas.items():
-        try:
-            if strip is not None:
+    pair = getattr(render, "render_dog_strip", None)
+    strip = getattr(render, "render_strip", None)
+    vid = getattr(render, "render_video", None)
+    try:
+        if pair is not None:  # one figure: initial and learned rows at the same times (paper Fig. 3)
+            p = out / f"dog_{run.path.name}.png"
+            pair(thetas["initial"], thetas["learned"], p, labels=("initial", "learned"), task=task)
+            written.append(p)
+        elif strip is not None:
+            for name, theta in thetas.items():
                 p = out / f"dog_{run.path.name}_{name}.png"
                 strip(task, theta, p)
                 written.append(p)
-            if video and vid is not None:
-                p = out / f"dog_{run.path.name}_{name}.mp4"
-                vid(task, theta, p)
-                written.append(p)
-        except Exception as exc:  # a drawing failure must not lose the rest of the report
-            notes.append(f"{run.path.name}: dog {name} picture failed: {type(exc).__name__}: {exc}")
+        else:
+            notes.append(f"{run.path.name}: pi2_sim.render has no strip function; no dog picture")
+        if video:
+            if vid is None:
+                notes.append(f"{run.path.name}: pi2_sim.render has no render_video; no dog video")
+            else:
+                for name, theta in thetas.items():
+                    p = out / f"dog_{run.path.name}_{name}.mp4"
+                    vid(task, theta, p)
+                    written.append(p)
+    except Exception as exc:  # a drawing failure must not lose the rest of the report
+        notes.append(f"{run.path.name}: dog picture failed: {type(exc).__name__}: {exc}")
     return written
 
 

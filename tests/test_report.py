@@ -69,8 +69,12 @@ def test_report_compares_bags_and_draws_the_movements(tmp_path, capsys):
     final = rows[0].split(" | ")[8]
     assert float(final) == 7.0  # the last update's noiseless cost (10 - 3)
     # the dog: pictures when pi2_sim.render is there, otherwise a note saying so
-    dog_pictures = sorted(out.glob("dog_dog_a_*.png"))
-    assert dog_pictures or "pi2_sim.render" in summary
+    import importlib.util
+
+    if importlib.util.find_spec("pi2_sim.render") is not None:
+        assert (out / "dog_dog_a.png").read_bytes()[:8] == PNG  # initial and learned rows
+    else:
+        assert "pi2_sim.render is not available" in summary
 
 
 def test_report_without_movements_is_just_curves_and_table(tmp_path, capsys):
