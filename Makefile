@@ -42,7 +42,7 @@ $(STAMPS)/project: $(STAMPS)/msgs $(PROJECT_SOURCES)
 	@touch $@
 
 run: setup
-	$(VENV)/bin/pi2 train --task viapoint --dofs 10 --executors 2 --updates 50 --bag bags/viapoint10
+	$(VENV)/bin/pi2 train --task viapoint --dofs 10 --executors 2 --updates 50 --bag bags/viapoint10-$$(date +%Y%m%d-%H%M%S)
 
 test: setup
 	$(VENV)/bin/ruff check .
