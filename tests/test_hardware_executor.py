@@ -135,17 +135,21 @@ class Operator:
     def wait_for_executor(self, executor: NodeProcess, robot: NodeProcess | None = None) -> None:
         """The graph is connected both ways and the executor says it sees the controller and joint states."""
         pubs = [self.requests, self.abort_pub, self.rearm_pub, self.confirm_pub]
+        # Counts alone could be met by another run's nodes sharing the domain: ask for our executor by name.
+        n = self.node
+        ours = lambda infos: any(i.node_name == "hardware_executor" for i in infos)  # noqa: E731
         ok = self.spin_until(lambda: all(p.get_subscription_count() >= 1 for p in pubs)
                              and self.result_sub.get_publisher_count() >= 1
-                             and self.traj_sub.get_publisher_count() >= 1, 30)
+                             and self.traj_sub.get_publisher_count() >= 1
+                             and ours(n.get_subscriptions_info_by_topic(REQUESTS))
+                             and ours(n.get_subscriptions_info_by_topic("/pi2/abort"))
+                             and ours(n.get_publishers_info_by_topic(RESULTS)), 30)
         assert ok, f"executor never connected\n{executor.output()}"
-        # /pi2/abort may have other subscribers: wait for ours to be on the graph.
-        ours = lambda: any(i.node_name == "hardware_executor"  # noqa: E731
-                           for i in self.node.get_subscriptions_info_by_topic("/pi2/abort"))
-        assert self.spin_until(ours, 30), executor.output()
         if robot is not None:
             for text in ("controller connected", "joint states ok"):
                 assert self.spin_until(lambda t=text: t in executor.output(), 30), executor.output()
+            # ... and this node hears the robot too (its own discovery can take seconds longer).
+            assert self.spin_until(lambda: len(self.states) > 5, 30), robot.output()
 
     def send(self, message) -> None:
         self.requests.publish(message)
@@ -238,6 +242,22 @@ def test_control_rate_substeps_and_resampling():
         resample(t, p, v, np.array([0.5, 1.5]))
     _, yr, ydr = return_profile(np.array([1.0, 0.0]), np.zeros(2), np.array([0.5, 0.5]), 0.2, 100.0)
     assert np.max(np.abs(ydr)) <= 0.5 + 1e-9 and np.allclose(yr[-1], 0) and np.allclose(ydr[[0, -1]], 0)
+
+
+def test_fake_robot_samples_like_a_joint_trajectory_controller():
+    from pi2_ros.fake_robot import Segmented
+
+    t = np.array([1.0, 2.0, 4.0])
+    q = np.array([[0.0], [1.0], [1.0]])
+    linear = Segmented(t, q, None)
+    assert linear.sample(0.5)[0][0] == 0.0 and linear.sample(5.0)[1][0] == 0.0  # hold before / after
+    pos, vel = linear.sample(1.5)
+    assert pos[0] == pytest.approx(0.5) and vel[0] == pytest.approx(1.0)
+    cubic = Segmented(t, q, np.array([[0.0], [0.0], [0.0]]))
+    pos, vel = cubic.sample(1.5)
+    assert pos[0] == pytest.approx(0.5) and vel[0] == pytest.approx(1.5)  # smoothstep: peak 1.5 / s
+    assert cubic.sample(1.999999)[0][0] == pytest.approx(1.0, abs=1e-5)
+    assert cubic.sample(3.0)[0][0] == pytest.approx(1.0) and cubic.sample(3.0)[1][0] == pytest.approx(0.0)
 
 
 def test_help_and_bad_parameters(tmp_path):
@@ -372,6 +392,7 @@ def test_abort_stops_motion_and_refuses_until_rearmed(tmp_path, operator):
         assert operator.spin_until(lambda: clock.now().nanoseconds * 1e-9 >= t_start + 0.8, 5)
         operator.abort_pub.publish(Empty())
         t_abort = time.monotonic()
+        t_abort_clock = clock.now().nanoseconds * 1e-9
         r = operator.result(0, timeout=5)
         assert r.status == FAILED and "aborted during the roll-out" in r.message, r.message
         assert time.monotonic() - t_abort < 3.0  # (the executor reacts within ms; this is the test's view)
@@ -381,12 +402,14 @@ def test_abort_stops_motion_and_refuses_until_rearmed(tmp_path, operator):
         assert _duration(hold) <= 0.05 + 1e-9
         stopped_at = np.array(hold.points[0].positions)
         assert 0.05 < stopped_at[1] < task.goal[1] - 0.3  # it had moved, and stopped far from the goal
-        # Motion stopped: over the next 0.3 s the arm stays where the hold put it.
-        operator.spin_for(0.2)
-        n0 = len(operator.states)
-        operator.spin_for(0.3)
-        later = np.array([s[1] for s in operator.states[n0:]])
-        assert len(later) > 10 and np.ptp(later, axis=0).max() < 1e-3
+        # Motion stopped: the joint states stamped 0.2 s to 0.4 s after the abort stay where the hold put it
+        # (selected by stamp, so a test process slowed by load still judges the right samples).
+        after = lambda a, b: [s[1] for s in operator.states if a <= s[0] - t_abort_clock <= b]  # noqa: E731
+        newest = lambda: operator.states[-1][0] - t_abort_clock if operator.states else -1.0  # noqa: E731
+        assert operator.spin_until(lambda: newest() > 0.4, 10), (newest(), robot.output())
+        later = np.array(after(0.2, 0.4))
+        assert len(later) > 10, (len(operator.states), newest(), robot.output())
+        assert np.ptp(later, axis=0).max() < 1e-3
         assert np.abs(later[-1] - stopped_at).max() < 0.05
 
         # Disarmed: refused, nothing sent.
