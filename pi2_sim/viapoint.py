@@ -27,12 +27,31 @@ from pi2_ros.core.dmp import DMP, DMPConfig, DMPTrajectory, min_jerk
 from pi2_ros.core.task import CostTerms, Task
 
 __all__ = [
+    "RECOMMENDED_SIGMA",
     "ViaPointConfig",
     "ViaPointTask",
     "end_effector",
     "goal_angles",
     "joint_positions",
+    "recommended_sigma",
 ]
+
+#: Exploration std [theta units, forcing-term convention] per DOF count, for the default task settings
+#: (10 bases, 0.5 s, dt 0.01, most-active-basis noise, linear annealing); PI2's only open parameter, chosen by
+#: the coarse sweep in docs/core.md.  The covariance-adapting updaters start from the same value
+#: (docs/updaters.md).
+RECOMMENDED_SIGMA: dict[int, float] = {2: 20.0, 10: 15.0, 50: 10.0}
+
+
+def recommended_sigma(n_dofs: int) -> float:
+    """Exploration std for a d-DOF via-point arm: :data:`RECOMMENDED_SIGMA`, interpolated in log(d) between
+    (and held beyond) its DOF counts."""
+    if n_dofs < 1:
+        raise ValueError(f"recommended_sigma: n_dofs must be >= 1, got {n_dofs}")
+    if n_dofs in RECOMMENDED_SIGMA:
+        return RECOMMENDED_SIGMA[n_dofs]
+    ds = sorted(RECOMMENDED_SIGMA)
+    return float(np.interp(np.log(n_dofs), np.log(ds), [RECOMMENDED_SIGMA[d] for d in ds]))
 
 
 def joint_positions(angles: np.ndarray) -> np.ndarray:

@@ -71,6 +71,10 @@ class Updater(ABC):
     """A policy-improvement rule.  Only :meth:`update` is required."""
 
     name: str = ""
+    #: Whether the rule is valid on roll-outs carried over from earlier updates (the learner's n_reuse):
+    #: True for PI2-style weighting, False for on-policy estimators (gradients) and CMA-ES, which use only
+    #: the batch's new roll-outs; benchmarks run those with n_reuse = 0.
+    accepts_reuse: bool = True
 
     @abstractmethod
     def update(self, batch: RolloutBatch) -> UpdateResult:
@@ -147,3 +151,10 @@ class PI2(Updater):
             theta=np.asarray(batch.theta, dtype=float) + res.delta_theta,
             info={"probabilities": res.probabilities, "cost_to_go": res.cost_to_go},
         )
+
+
+# The alternative updaters register themselves on import; importing them here (after everything they use is
+# defined) makes every name available wherever the registry is (CLI --algo, the learner node's `algorithm`).
+from pi2_ros.core import cmaes as _cmaes  # noqa: E402,F401
+from pi2_ros.core import gradient as _gradient  # noqa: E402,F401
+from pi2_ros.core import pi2_cma as _pi2_cma  # noqa: E402,F401

@@ -1,0 +1,187 @@
+"""CMA-ES (Hansen) as an updater, through the maintained ``cma`` package (``cma.CMAEvolutionStrategy``).
+
+CMA-ES is the black-box optimiser a practitioner would try first on a DMP task.  This adapter does not
+implement CMA-ES: it maps the learner's loop onto cma's ask/tell interface.
+
+* The search space is theta flattened, (D x B,); the mean starts at the learner's theta and sigma0 is
+  ``sigma`` (theta units).  Full covariance (cma's default).
+* ``propose`` = ``es.ask()``: popsize = the number of roll-outs the learner asks for (K); roll-out k
+  executes x_k held over the whole movement, i.e. eps_k = x_k - theta at every sample.
+* ``update`` = ``es.tell(X, J)`` with J_k the cost of executing x_k (:func:`~pi2_ros.core.gradient.
+  episodic_costs`: phi_N + sum_t q_t + 0.5 sum_t x_k^T R x_k, the learning-curve cost of x_k), then
+  theta <- ``es.mean`` (the distribution mean: the learning curve evaluates CMA's mean, as for PI2).
+  A failed roll-out (dropped by the learner) is told as the worst cost of the batch.
+* Determinism: cma's normal draws come from the learner's numpy Generator (cma option ``randn``; its own
+  ``seed`` option is set to NaN so cma never touches numpy's global RNG); the same seed reproduces the run
+  bit for bit.  cma's termination criteria are ignored (the learner decides when to stop).
+* Reuse: not accepted (``accepts_reuse = False``; cma's tell takes only its own asked solutions); reused
+  roll-outs in a batch are ignored -- run it with n_reuse = 0.
+* Start-up: the ``propose`` hook is not told N (samples per roll-out); pass ``n_steps`` or the first update
+  explores with the learner's exploration model, is a plain PI2 update (bootstrap), and sigma0 (if ``sigma``
+  is None) is estimated from that batch's noise.
+* ``state_dict`` pickles the strategy (base64) so a run resumes exactly.
+"""
+
+from __future__ import annotations
+
+import base64
+import pickle
+from typing import Any
+
+import numpy as np
+
+# Module import (not names): gradient, this module and updaters import each other during registration.
+from pi2_ros.core import gradient as _gradient
+from pi2_ros.core.pi2 import pi2_update
+from pi2_ros.core.updaters import RolloutBatch, Updater, UpdateResult, register_updater
+
+__all__ = ["CMAES", "TUNED_SIGMA_FACTOR"]
+
+#: sigma0 of the via-point benchmark = this x the task's exploration sigma (sweep in docs/updaters.md).
+TUNED_SIGMA_FACTOR: float = 1.0
+
+
+class _GeneratorRandn:
+    """cma's ``randn(lam, N)`` drawn from the numpy Generator the learner hands to ``propose``."""
+
+    def __init__(self) -> None:
+        self.rng: np.random.Generator | None = None
+
+    def __call__(self, *shape: int) -> np.ndarray:
+        if self.rng is None:
+            raise RuntimeError("CMAES: cma asked for random numbers outside propose()")
+        return self.rng.standard_normal(shape)
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {}  # the Generator belongs to the learner and is restored with it
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.rng = None
+
+
+@register_updater("cmaes")
+class CMAES(Updater):
+    """CMA-ES from ``cma`` on theta (module docstring).
+
+    Args:
+        sigma: initial step size sigma0 [theta units]; None = RMS of the first batch's noise.
+        n_steps: samples per roll-out N; None = learnt from the first (bootstrap) batch.
+        options: extra ``cma.CMAOptions`` (e.g. {"CMA_diagonal": True}); popsize, randn, seed and verbosity
+            are set by the adapter.
+    """
+
+    accepts_reuse = False
+
+    def __init__(
+        self,
+        sigma: float | None = None,
+        n_steps: int | None = None,
+        options: dict[str, Any] | None = None,
+    ) -> None:
+        if sigma is not None and not (np.isfinite(sigma) and sigma > 0):
+            raise ValueError(f"CMAES: sigma must be finite and > 0, got {sigma}")
+        if n_steps is not None and n_steps < 1:
+            raise ValueError(f"CMAES: n_steps must be >= 1, got {n_steps}")
+        self.sigma = None if sigma is None else float(sigma)
+        self.n_steps = None if n_steps is None else int(n_steps)
+        self.options = dict(options or {})
+        self.es: Any = None
+        self._randn = _GeneratorRandn()
+        self._asked: np.ndarray | None = None  # (popsize, D*B) the solutions of the last ask
+
+    def _make_es(self, theta: np.ndarray, popsize: int) -> None:
+        import cma
+
+        opts = {
+            **self.options,
+            "popsize": int(popsize),
+            "randn": self._randn,
+            "seed": np.nan,  # "do nothing": never seed (or draw from) numpy's global RNG
+            "verbose": -9,
+            "verb_log": 0,
+            "verb_disp": 0,
+        }
+        assert self.sigma is not None
+        self.es = cma.CMAEvolutionStrategy(np.asarray(theta, dtype=float).ravel(), self.sigma, opts)
+
+    def propose(
+        self, theta: np.ndarray, rng: np.random.Generator, n_rollouts: int, update: int
+    ) -> np.ndarray | None:
+        if self.n_steps is None or (self.es is None and self.sigma is None):
+            return None  # bootstrap update with the learner's exploration (module docstring)
+        if self.es is None:
+            self._make_es(theta, n_rollouts)
+        if n_rollouts != self.es.popsize:
+            raise ValueError(
+                f"CMAES: the learner asks for {n_rollouts} roll-outs but cma's popsize is {self.es.popsize};"
+                " run CMA-ES with n_reuse = 0 and a fixed n_rollouts"
+            )
+        self._randn.rng = rng
+        try:
+            x = np.array(self.es.ask(), dtype=float)
+        finally:
+            self._randn.rng = None
+        self._asked = x
+        eps = x - np.asarray(theta, dtype=float).ravel()[None]
+        return np.repeat(eps.reshape(n_rollouts, 1, *np.shape(theta)), self.n_steps, axis=1)
+
+    def update(self, batch: RolloutBatch) -> UpdateResult:
+        theta = np.asarray(batch.theta, dtype=float)
+        if self.es is None or self._asked is None:
+            # Bootstrap: the batch is the learner's noise, not cma's solutions.
+            res = pi2_update(
+                theta,
+                batch.eps,
+                batch.state_costs,
+                batch.terminal_costs,
+                batch.basis,
+                batch.activations,
+                batch.control_weights,
+            )
+            return UpdateResult(theta=theta + res.delta_theta, info={"bootstrap": True})
+        new = np.ones(len(batch.eps), dtype=bool) if batch.reused is None else ~np.asarray(batch.reused)
+        x_batch = (theta[None] + np.asarray(batch.eps, dtype=float)[new, 0]).reshape(int(new.sum()), -1)
+        costs = _gradient.episodic_costs(batch)[new]
+        # Match executed solutions to the asked ones (failed roll-outs are missing from the batch).
+        f = np.full(len(self._asked), np.nan)
+        for xk, jk in zip(x_batch, costs, strict=True):
+            hit = np.flatnonzero(np.all(np.isclose(self._asked, xk, rtol=1e-12, atol=1e-12), axis=1))
+            if hit.size == 0:
+                raise RuntimeError("CMAES: a roll-out's parameters are not among cma's asked solutions")
+            f[hit[0]] = jk
+        if np.all(np.isnan(f)):
+            raise RuntimeError("CMAES: no roll-out of cma's population succeeded")
+        f = np.where(np.isnan(f), np.nanmax(f), f)
+        self.es.tell(list(self._asked), f.tolist())
+        self._asked = None
+        return UpdateResult(
+            theta=np.asarray(self.es.mean, dtype=float).reshape(theta.shape).copy(),
+            info={"sigma": float(self.es.sigma), "best_cost": float(np.min(f))},
+        )
+
+    def tell(self, batch: RolloutBatch, result: UpdateResult) -> None:
+        if self.n_steps is None:
+            self.n_steps = int(np.shape(batch.eps)[1])
+        if self.sigma is None:
+            s = _gradient.noise_std(_gradient.noise_draws(batch.eps))
+            self.sigma = float(np.sqrt(np.mean(s**2))) if np.any(s > 0) else 1.0
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "sigma": self.sigma,
+            "n_steps": self.n_steps,
+            "es": None if self.es is None else base64.b64encode(pickle.dumps(self.es)).decode("ascii"),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        if not state:
+            return
+        self.sigma = state.get("sigma")
+        self.n_steps = state.get("n_steps")
+        es = state.get("es")
+        self.es = None if es is None else pickle.loads(base64.b64decode(es))
+        if self.es is not None:
+            self._randn = self.es.opts["randn"]
+            # cma also keeps the sampler's own reference to randn; make both the one the adapter feeds.
+            if hasattr(self.es, "sm") and hasattr(self.es.sm, "randn"):
+                self.es.sm.randn = self._randn

@@ -1,0 +1,185 @@
+"""Every registered updater in the core learner: runs, is deterministic, learns; CMA-ES goes through `cma`;
+PI2-CMA / PI^BB keep their covariance symmetric positive definite; the benchmark's budget rules."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+
+from pi2_ros.core.executors import SerialExecutor
+from pi2_ros.core.exploration import ExplorationConfig, make_exploration
+from pi2_ros.core.learner import Learner, LearnerConfig, LearnerState
+from pi2_ros.core.updaters import UPDATERS, make_updater
+from pi2_sim.viapoint import ViaPointTask, recommended_sigma
+
+ALL = ["pi2", "reinforce", "gpomdp", "enac", "pi2_cma", "pibb", "cmaes"]
+OWN_EXPLORATION = ("pi2_cma", "pibb", "cmaes")
+
+
+def _params(algo: str, task: ViaPointTask, sigma: float) -> dict:
+    from pi2_ros.core.gradient import tuned_learning_rate
+
+    if algo in OWN_EXPLORATION:
+        return {"sigma": sigma, "n_steps": task.dmp_config.n_steps}
+    if algo in ("reinforce", "gpomdp", "enac"):
+        return {"learning_rate": tuned_learning_rate(algo, task.dmp_config.n_dofs)}
+    return {}
+
+
+def _learner(algo: str, seed: int = 0, n_updates: int = 8, task: ViaPointTask | None = None, **kw) -> Learner:
+    task = task or ViaPointTask(n_dofs=2)
+    d = task.dmp_config.n_dofs
+    sigma = recommended_sigma(d)
+    updater = make_updater(algo, **{**_params(algo, task, sigma), **kw})
+    explo = make_exploration(
+        ExplorationConfig(sigma=sigma, schedule="linear", floor=0.1, n_updates=n_updates),
+        task.activations(),
+        d,
+    )
+    reuse = 5 if updater.accepts_reuse else 0
+    return Learner(
+        task,
+        SerialExecutor(task),
+        updater,
+        explo,
+        LearnerConfig(n_updates=n_updates, n_reuse=reuse),
+        rng=seed,
+    )
+
+
+def test_every_updater_is_registered_on_import_of_the_registry():
+    assert set(ALL) <= set(UPDATERS)
+    for name in ALL:
+        assert make_updater(name).name == name
+    assert not make_updater("cmaes").accepts_reuse and not make_updater("reinforce").accepts_reuse
+    assert make_updater("pi2").accepts_reuse and make_updater("pibb").accepts_reuse
+
+
+@pytest.mark.parametrize("algo", ALL)
+def test_updater_learns_deterministically_in_the_learner(algo):
+    a = _learner(algo, seed=3)
+    curve_a = a.learn()
+    b = _learner(algo, seed=3)
+    curve_b = b.learn()
+    assert curve_a == curve_b  # bit for bit
+    np.testing.assert_array_equal(a.theta, b.theta)
+    assert curve_a[-1] < 0.97 * curve_a[0], f"{algo}: {curve_a[0]:.0f} -> {curve_a[-1]:.0f}"
+    c = _learner(algo, seed=4).learn()
+    assert c != curve_a
+
+
+@pytest.mark.parametrize("algo", OWN_EXPLORATION)
+def test_without_sigma_and_n_steps_the_first_update_uses_the_learners_exploration(algo):
+    learner = _learner(algo, n_updates=4, sigma=None, n_steps=None)
+    curve = learner.learn()
+    assert curve[-1] < curve[0]
+    assert learner.updater.n_steps == learner.task.dmp_config.n_steps
+
+
+def test_cmaes_uses_cma_and_reproduces_bit_for_bit_without_touching_the_global_rng():
+    import cma
+
+    state = np.random.get_state()  # noqa: NPY002 -- checking that cma leaves the legacy global RNG alone
+    a = _learner("cmaes", seed=11, n_updates=5)
+    curve_a = a.learn()
+    assert isinstance(a.updater.es, cma.CMAEvolutionStrategy)
+    assert a.updater.es.popsize == 10 and a.updater.es.countiter == 5
+    # The learning curve evaluates cma's mean.
+    np.testing.assert_array_equal(a.theta.ravel(), a.updater.es.mean)
+    after = np.random.get_state()  # noqa: NPY002
+    assert state[0] == after[0] and np.array_equal(state[1], after[1]) and state[2:] == after[2:]
+    b = _learner("cmaes", seed=11, n_updates=5)
+    assert b.learn() == curve_a
+    np.testing.assert_array_equal(a.theta, b.theta)
+
+
+@pytest.mark.parametrize("algo", ["cmaes", "pibb", "pi2_cma", "reinforce"])
+def test_resuming_from_a_json_state_continues_bit_identically(algo):
+    full = _learner(algo, seed=5, n_updates=6)
+    full_curve = full.learn()
+    first = _learner(algo, seed=5, n_updates=6)
+    first.learn(3)
+    state = LearnerState.from_dict(json.loads(json.dumps(first.state().to_dict())))
+    resumed = _learner(algo, seed=5, n_updates=6)
+    resumed.load_state(state)
+    assert resumed.learn(3) == full_curve
+
+
+@pytest.mark.parametrize("algo", ["pi2_cma", "pibb"])
+def test_adapted_covariance_stays_symmetric_positive_definite_and_bounded(algo):
+    learner = _learner(algo, seed=2, n_updates=1, cov_rate=1.0, min_std=0.05, max_std=3.0)
+    up = learner.updater
+    sigma0 = recommended_sigma(2)
+    for _ in range(12):
+        learner.step()
+        cov = up.cov
+        assert cov.shape == (2, 10, 10)
+        np.testing.assert_array_equal(cov, np.swapaxes(cov, 1, 2))
+        vals = np.linalg.eigvalsh(cov)
+        assert np.all(vals > 0)
+        assert vals.min() >= (0.05 * sigma0) ** 2 * (1 - 1e-9)
+        assert vals.max() <= (3.0 * sigma0) ** 2 * (1 + 1e-9)
+        np.linalg.cholesky(cov)
+    # Adaptation did something: the covariance is no longer sigma0^2 I.
+    assert not np.allclose(up.cov, sigma0**2 * np.eye(10)[None], rtol=0.1)
+
+
+def test_pibb_probabilities_are_eq22_on_total_costs():
+    up = make_updater("pibb", c=10.0)
+    p = up.probabilities(np.array([1.0, 2.0, 3.0]))
+    e = np.exp(-10 * np.array([0.0, 0.5, 1.0]))
+    np.testing.assert_allclose(p, e / e.sum())
+    np.testing.assert_allclose(up.probabilities(np.full(4, 7.0)), 0.25)
+
+
+def test_cmaes_rejects_a_changing_population():
+    learner = _learner("cmaes", n_updates=2)
+    learner.config = LearnerConfig(n_updates=2, n_rollouts=10, n_reuse=5)
+    learner.step()
+    with pytest.raises(ValueError, match="popsize"):
+        learner.step()
+
+
+@pytest.mark.parametrize("algo", ALL)
+def test_every_updater_runs_on_a_dog_sized_problem(algo):
+    # 12 DOFs x 50 bases, N = 241 samples, as the paper's robot dog (the arm stands in for the physics).
+    task = ViaPointTask(n_dofs=12, n_bases=50, duration=2.4, dt=0.01)
+    assert task.dmp_config.n_steps == 241
+    learner = _learner(algo, n_updates=2, task=task)
+    curve = learner.learn()
+    assert len(curve) == 3 and np.all(np.isfinite(curve))
+    assert learner.theta.shape == (12, 50)
+
+
+def _bench_args(**kw) -> argparse.Namespace:
+    from pi2_ros.bench import viapoint
+
+    parser = argparse.ArgumentParser()
+    viapoint.add_arguments(parser)
+    args = parser.parse_args([])
+    for k, v in kw.items():
+        setattr(args, k, v)
+    return args
+
+
+def test_bench_gives_every_updater_the_same_budget_and_no_reuse_where_not_accepted():
+    from pi2_ros.bench.viapoint import make_jobs
+
+    jobs = make_jobs(_bench_args(dofs=[2], seeds=1), ALL)
+    by_algo = {j["algo"]: j["config"]["learner"] for j in jobs}
+    assert by_algo["pi2"]["n_reuse"] == 5 and by_algo["pi2"]["n_updates"] == 100
+    for algo in ("reinforce", "gpomdp", "enac", "cmaes"):
+        assert by_algo[algo]["n_reuse"] == 0 and by_algo[algo]["n_updates"] == 51  # 510 >= 505 roll-outs
+    assert {j["algo"]: j["config"]["algorithm_params"].get("sigma") for j in jobs}["cmaes"] > 0
+
+
+def test_rollouts_to_reach_and_recommended_sigma():
+    from pi2_ros.bench.viapoint import rollouts_to_reach
+
+    assert rollouts_to_reach([0, 10, 20, 30], np.array([9.0, 5.0, 3.0, 1.0]), 3.0) == 20
+    assert rollouts_to_reach([0, 10], np.array([9.0, 5.0]), 1.0) is None
+    assert recommended_sigma(2) == 20.0 and recommended_sigma(50) == 10.0
+    assert 10.0 < recommended_sigma(20) < 15.0
