@@ -16,6 +16,7 @@ from collections.abc import Sequence
 COMMANDS: list[tuple[tuple[str, ...], str, str]] = [
     (("train",), "pi2_ros.train", "train a task: start the learner and executor nodes, stop them at the end"),
     (("bench", "viapoint"), "pi2_ros.bench.viapoint", "via-point arm benchmark (the paper's table)"),
+    (("bench", "sweep"), "pi2_ros.bench.sweep", "sweep one updater setting on the via-point benchmark"),
     (("bench", "dog"), "pi2_ros.bench.dog", "robot-dog gap-jump benchmark (the paper's Fig. 2)"),
     (
         ("bench", "transport"),

@@ -1,18 +1,24 @@
 """``pi2 bench viapoint``: the paper's multi-DOF via-point benchmark (section IV.A, Fig. 1 and its table).
 
-For every DOF count and seed: learn with the chosen updater from the min-jerk initial policy, in process
-(serial executor, or ``--workers`` processes over seeds), then report the final noiseless cost mean +- std
-beside the paper's numbers, write JSON, a learning-curve figure (cost against roll-outs, log scale, one panel
-per DOF count) and an end-effector path figure (initial vs learned, learned arm drawn stroboscopically).
+For every updater, DOF count and seed: learn from the min-jerk initial policy, in process (serial executor,
+or ``--workers`` processes over runs), built through :class:`pi2_ros.run_config.RunConfig` and
+:func:`~pi2_ros.run_config.build_learner` (the same path as ``pi2 train`` and the learner node).  Reports
+the final noiseless cost mean +- std beside the paper's numbers and the roll-outs each updater needs to reach
+other updaters' final costs, writes JSON, a learning-curve figure (cost against roll-outs, log scale, one
+panel per DOF count, and one figure per DOF count like Fig. 1a, c, e) and an end-effector path figure.
 
 Defaults are the settings chosen in docs/core.md (duration 0.5 s, dt 0.01, 10 bases, K = 10 then 5 reused + 5
-new, noise on the most active basis, linearly annealed to 10 %, 100 updates).
+new, noise on the most active basis, linearly annealed to 10 %, 100 updates) and, per updater, the tuned
+settings of docs/updaters.md.  Roll-out budget: every updater gets the roll-outs of the PI2 protocol,
+K + (updates - 1)(K - reuse) = 505 by default; an updater that does not accept reused roll-outs
+(``Updater.accepts_reuse``) runs with n_reuse = 0 and 1 + ceil((budget - K) / K) updates of K (510).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -21,7 +27,18 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["DEFAULT_SIGMA", "PAPER", "add_arguments", "default_sigma", "run", "run_one", "updates_to_within"]
+__all__ = [
+    "GRADIENT_ALGOS",
+    "PAPER",
+    "add_arguments",
+    "algorithm_settings",
+    "make_jobs",
+    "rollouts_to_reach",
+    "run",
+    "run_one",
+    "summarise",
+    "updates_to_within",
+]
 
 #: The paper's PI2 row (final cost mean, std) and the gradient baselines, by DOF count.
 PAPER: dict[str, dict[int, tuple[float, float]]] = {
@@ -31,16 +48,11 @@ PAPER: dict[str, dict[int, tuple[float, float]]] = {
     "enac": {2: (113000, 10000), 10: (48000, 8000), 50: (22000, 2000)},
 }
 
-#: Exploration std (theta units) per DOF count; the only tuned parameter (docs/core.md).
-DEFAULT_SIGMA: dict[int, float] = {2: 20.0, 10: 15.0, 50: 10.0}
+#: The paper's gradient baselines (their final costs define the "roll-outs to reach" target).
+GRADIENT_ALGOS = ("reinforce", "gpomdp", "enac")
 
-
-def default_sigma(n_dofs: int) -> float:
-    """DEFAULT_SIGMA, interpolated in log(d) for other DOF counts."""
-    if n_dofs in DEFAULT_SIGMA:
-        return DEFAULT_SIGMA[n_dofs]
-    ds = sorted(DEFAULT_SIGMA)
-    return float(np.interp(np.log(n_dofs), np.log(ds), [DEFAULT_SIGMA[d] for d in ds]))
+#: Order of the rows in tables and legends (others follow alphabetically).
+_ORDER = ("pi2", "reinforce", "gpomdp", "enac", "pi2_cma", "pibb", "cmaes")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -48,7 +60,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("benchmark")
     g.add_argument("--dofs", type=int, nargs="+", default=[2, 10, 50], help="DOF counts (links)")
     g.add_argument("--seeds", type=int, default=10, help="runs per DOF count (seeds 0 .. n-1)")
-    g.add_argument("--updates", type=int, default=100, help="updates per run")
+    g.add_argument("--updates", type=int, default=100, help="updates of the PI2 protocol (sets the budget)")
     g.add_argument(
         "--algo", nargs="+", default=["pi2"], help="updater names from the registry, or 'all' for every one"
     )
@@ -56,7 +68,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--out", type=Path, default=None, help="directory for the PNG figures")
     g.add_argument("--workers", type=int, default=1, help="processes over runs (results do not depend on it)")
     g.add_argument("--quiet", action="store_true", help="only the table")
-    lr = parser.add_argument_group("learning (defaults: docs/core.md)")
+    lr = parser.add_argument_group("learning (defaults: docs/core.md, docs/updaters.md)")
     lr.add_argument("--rollouts", type=int, default=10, help="K of the first update")
     lr.add_argument("--reuse", type=int, default=5, help="best roll-outs kept per update (0 = none)")
     lr.add_argument(
@@ -69,12 +81,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="exploration model",
     )
     lr.add_argument(
-        "--sigma", type=float, nargs="+", default=None, help="noise std per --dofs entry (default: table)"
+        "--sigma",
+        type=float,
+        nargs="+",
+        default=None,
+        help="noise std per --dofs entry (default: pi2_sim.viapoint.recommended_sigma)",
     )
     lr.add_argument("--schedule", choices=["linear", "exponential", "constant"], default="linear")
     lr.add_argument("--decay", type=float, default=0.99, help="exponential schedule's factor per update")
     lr.add_argument("--floor", type=float, default=0.1, help="schedule's lower bound on the noise factor")
     lr.add_argument("--c", type=float, default=10.0, help="PI2's eq. (22) constant")
+    lr.add_argument(
+        "--lr", type=float, default=None, help="learning rate of the gradient updaters (default: tuned table)"
+    )
+    lr.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="keyword for every selected updater (VALUE as JSON), e.g. --set cov_rate=0.1; repeatable",
+    )
     t = parser.add_argument_group("task (defaults: docs/core.md)")
     t.add_argument("--bases", type=int, default=10, help="basis functions per DOF")
     t.add_argument("--duration", type=float, default=0.5, help="movement duration [s]")
@@ -99,6 +125,17 @@ def updates_to_within(curve: np.ndarray, rel: float = 0.05) -> int:
     return 0 if idx.size == 0 else int(idx[-1] + 1)
 
 
+def rollouts_to_reach(curve_rollouts: list[int] | np.ndarray, curve: np.ndarray, target: float) -> int | None:
+    """Roll-outs executed when the learning curve first reaches ``target`` (cost <= target), None if never.
+
+    This is the definition of "roll-outs to reach cost X" in docs/updaters.md: applied to the mean curve
+    over seeds; ``curve_rollouts[i]`` counts the exploration roll-outs before curve point i (evaluations not
+    counted).
+    """
+    hit = np.flatnonzero(np.asarray(curve, dtype=float) <= target)
+    return None if hit.size == 0 else int(np.asarray(curve_rollouts)[hit[0]])
+
+
 def _task_params(args: argparse.Namespace, n_dofs: int) -> dict[str, Any]:
     return {
         "n_dofs": n_dofs,
@@ -113,38 +150,123 @@ def _task_params(args: argparse.Namespace, n_dofs: int) -> dict[str, Any]:
     }
 
 
+def _parse_set(items: list[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--set needs KEY=VALUE, got {item!r}")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out
+
+
+def algorithm_settings(
+    algo: str, n_dofs: int, n_steps: int, sigma: float, args: argparse.Namespace
+) -> tuple[dict[str, Any], int]:
+    """The benchmark's keyword parameters for ``algo`` and its n_reuse (docs/updaters.md).
+
+    PI2: c; gradient methods: the tuned learning rate (or ``--lr``); PI2-CMA / PI^BB: their tuned settings,
+    sigma0 = factor x the task's sigma and n_steps; CMA-ES: sigma0 = factor x sigma and n_steps.  ``--set``
+    overrides any keyword.  n_reuse is ``--reuse`` for updaters that accept reuse (PI^BB / PI2-CMA: their
+    tuned reuse), else 0.
+    """
+    from pi2_ros.core.updaters import UPDATERS
+
+    cls = UPDATERS[algo]
+    params: dict[str, Any] = {}
+    reuse = args.reuse if getattr(cls, "accepts_reuse", True) else 0
+    if algo == "pi2":
+        params = {"c": args.c}
+    elif algo in GRADIENT_ALGOS:
+        from pi2_ros.core.gradient import tuned_learning_rate
+
+        params = {"learning_rate": args.lr if args.lr is not None else tuned_learning_rate(algo, n_dofs)}
+    elif algo in ("pi2_cma", "pibb"):
+        from pi2_ros.core.pi2_cma import TUNED_SETTINGS
+
+        tuned = dict(TUNED_SETTINGS[algo])
+        factor = tuned.pop("sigma_factor")
+        reuse = min(tuned.pop("n_reuse"), args.rollouts - 1)
+        params = {**tuned, "sigma": factor * sigma, "n_steps": n_steps}
+    elif algo == "cmaes":
+        from pi2_ros.core.cmaes import TUNED_SIGMA_FACTOR
+
+        params = {"sigma": TUNED_SIGMA_FACTOR * sigma, "n_steps": n_steps}
+    params.update(_parse_set(args.set))
+    if "sigma_factor" in params:  # --set sigma_factor=F scales sigma0 of the covariance-adapting updaters
+        params["sigma"] = params.pop("sigma_factor") * sigma
+    return params, reuse
+
+
+def make_jobs(args: argparse.Namespace, algos: list[str]) -> list[dict[str, Any]]:
+    """A picklable job per (updater, DOF count, seed): {"algo", "dofs", "seed", "config": RunConfig dict}."""
+    from pi2_ros.core.dmp import DMPConfig
+    from pi2_ros.core.exploration import ExplorationConfig
+    from pi2_ros.core.learner import LearnerConfig
+    from pi2_ros.run_config import RunConfig
+    from pi2_sim.viapoint import recommended_sigma
+
+    k = args.rollouts
+    n_new = k - args.reuse if args.new is None else args.new
+    budget = k + (args.updates - 1) * n_new
+    n_steps = DMPConfig(1, args.bases, args.duration, args.dt).n_steps
+    jobs: list[dict[str, Any]] = []
+    for algo in algos:
+        for j, d in enumerate(args.dofs):
+            sigma = recommended_sigma(d) if args.sigma is None else args.sigma[min(j, len(args.sigma) - 1)]
+            params, reuse = algorithm_settings(algo, d, n_steps, sigma, args)
+            new = n_new if reuse == args.reuse else k - reuse
+            n_updates = 1 + math.ceil((budget - k) / new)
+            for seed in range(args.seeds):
+                cfg = RunConfig(
+                    task="viapoint",
+                    task_params=_task_params(args, d),
+                    algorithm=algo,
+                    algorithm_params=params,
+                    exploration=ExplorationConfig(
+                        kind=args.noise,
+                        sigma=sigma,
+                        schedule=args.schedule,
+                        decay=args.decay,
+                        floor=args.floor,
+                        n_updates=n_updates,
+                    ),
+                    learner=LearnerConfig(
+                        n_updates=n_updates,
+                        n_rollouts=k,
+                        n_reuse=reuse,
+                        n_new=new if reuse > 0 else None,
+                        run_id=f"viapoint-{algo}-{d}dof-seed{seed}",
+                    ),
+                    seed=seed,
+                )
+                jobs.append({"algo": algo, "dofs": d, "seed": seed, "config": cfg.to_dict()})
+    return jobs
+
+
 def run_one(job: dict[str, Any]) -> dict[str, Any]:
     """One learning run (picklable job dict -> result dict): curve, roll-outs, timing, final cost terms."""
     from pi2_ros.core.executors import SerialExecutor
-    from pi2_ros.core.exploration import ExplorationConfig, make_exploration
-    from pi2_ros.core.learner import Callback, Learner, LearnerConfig
-    from pi2_ros.core.updaters import make_updater
-    from pi2_sim.viapoint import ViaPointTask
+    from pi2_ros.core.learner import Callback
+    from pi2_ros.run_config import RunConfig, build_learner
+    from pi2_sim.tasks import make_task
 
-    task = ViaPointTask(**job["task"])
-    explo = make_exploration(
-        ExplorationConfig(**job["exploration"]), task.activations(), task.dmp_config.n_dofs
-    )
+    cfg = RunConfig.from_dict(job["config"])
+    task = make_task(cfg.task, cfg.task_params)
     times: list[float] = []
 
     class Timer(Callback):
-        def on_update(self, learner: Learner, info: Any) -> None:
+        def on_update(self, learner: Any, info: Any) -> None:
             times.append(info.update_time_s)
 
-    learner = Learner(
-        task,
-        SerialExecutor(task),
-        make_updater(job["algo"], **job.get("algo_params", {})),
-        explo,
-        LearnerConfig(**job["learner"]),
-        rng=job["seed"],
-        callbacks=[Timer()],
-    )
+    learner = build_learner(cfg, task, SerialExecutor(task), callbacks=[Timer()])
     curve = learner.learn()
-    traj0 = task.simulate(
-        np.broadcast_to(task.initial_theta(), (task.dmp_config.n_steps, *learner.theta.shape))
-    )
-    traj1 = task.simulate(np.broadcast_to(learner.theta, (task.dmp_config.n_steps, *learner.theta.shape)))
+    n = task.dmp_config.n_steps
+    traj0 = task.simulate(np.broadcast_to(task.initial_theta(), (n, *learner.theta.shape)))
+    traj1 = task.simulate(np.broadcast_to(learner.theta, (n, *learner.theta.shape)))
     return {
         "curve": curve,
         "curve_rollouts": learner.curve_rollouts,
@@ -161,11 +283,84 @@ def _algos(names: list[str]) -> list[str]:
     from pi2_ros.core.updaters import UPDATERS
 
     if names == ["all"]:
-        return sorted(UPDATERS)
+        return sorted(UPDATERS, key=lambda a: (_ORDER.index(a) if a in _ORDER else len(_ORDER), a))
     unknown = [n for n in names if n not in UPDATERS]
     if unknown:
         raise ValueError(f"unknown --algo {unknown}; registered: {', '.join(sorted(UPDATERS))}")
     return names
+
+
+def run_jobs(jobs: list[dict[str, Any]], workers: int = 1, quiet: bool = False) -> list[dict[str, Any]]:
+    """Run jobs serially or over ``workers`` processes (same results either way)."""
+    if workers > 1:
+        with ProcessPoolExecutor(workers) as pool:
+            return list(pool.map(run_one, jobs))
+    outs = []
+    for job in jobs:
+        outs.append(run_one(job))
+        if not quiet:
+            print(
+                f"  {job['algo']} {job['dofs']:>2} DOF seed {job['seed']}: final {outs[-1]['curve'][-1]:.0f}",
+                file=sys.stderr,
+            )
+    return outs
+
+
+def summarise(jobs: list[dict[str, Any]], outs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One result entry per (updater, DOF count): the JSON layout of docs/core.md plus roll-outs-to-reach."""
+    results = []
+    keys = list(dict.fromkeys((j["algo"], j["dofs"]) for j in jobs))
+    for algo, d in keys:
+        runs = [(j, o) for j, o in zip(jobs, outs, strict=True) if j["algo"] == algo and j["dofs"] == d]
+        curves = np.array([o["curve"] for _, o in runs])
+        finals = curves[:, -1]
+        mean_curve = curves.mean(axis=0)
+        terms = {k: float(np.mean([o["final_terms"][k] for _, o in runs])) for k in runs[0][1]["final_terms"]}
+        paper = PAPER.get(algo, {}).get(d)
+        cfg = runs[0][0]["config"]
+        results.append(
+            {
+                "algo": algo,
+                "dofs": d,
+                "seeds": len(runs),
+                "final_cost_mean": float(finals.mean()),
+                "final_cost_std": float(finals.std()),
+                "final_costs": finals.tolist(),
+                "rollouts": int(runs[0][1]["rollouts"]),
+                "curves": curves.tolist(),
+                "curve_rollouts": runs[0][1]["curve_rollouts"],
+                "mean_curve": mean_curve.tolist(),
+                "initial_cost": float(curves[0, 0]),
+                "updates_to_5pct": [updates_to_within(c) for c in curves],
+                "updates_to_5pct_mean_curve": updates_to_within(mean_curve),
+                "update_time_ms": float(np.median([o["update_time_ms"] for _, o in runs])),
+                "final_terms_mean": terms,
+                "initial_terms": runs[0][1]["initial_terms"],
+                "paper_mean": paper[0] if paper else None,
+                "paper_std": paper[1] if paper else None,
+                "settings": {
+                    "algorithm_params": cfg["algorithm_params"],
+                    "exploration": cfg["exploration"],
+                    "learner": {k: v for k, v in cfg["learner"].items() if k != "run_id"},
+                    "task_params": cfg["task_params"],
+                },
+                "_paths": (runs[0][1]["path_initial"], runs[0][1]["path_final"]),
+            }
+        )
+    # Roll-outs of every updater's mean curve to reach every other's final mean cost at the same DOF count,
+    # and to reach the best (lowest) final cost of the paper's gradient methods.
+    for r in results:
+        same = [o for o in results if o["dofs"] == r["dofs"]]
+        r["rollouts_to_final_of"] = {
+            o["algo"]: rollouts_to_reach(r["curve_rollouts"], np.array(r["mean_curve"]), o["final_cost_mean"])
+            for o in same
+        }
+        grads = [o for o in same if o["algo"] in GRADIENT_ALGOS]
+        if grads:
+            best = min(grads, key=lambda o: o["final_cost_mean"])
+            r["gradient_target"] = {"algo": best["algo"], "cost": best["final_cost_mean"]}
+            r["rollouts_to_gradient_final"] = r["rollouts_to_final_of"][best["algo"]]
+    return results
 
 
 def run(args: argparse.Namespace) -> int:
@@ -176,90 +371,15 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"--sigma needs 1 or {len(args.dofs)} values (one per --dofs entry)")
         if args.seeds < 1 or args.updates < 1 or any(d < 1 for d in args.dofs):
             raise ValueError("--seeds, --updates and --dofs must be >= 1")
+        jobs = make_jobs(args, algos)
     except ValueError as exc:
         print(f"pi2 bench viapoint: {exc}", file=sys.stderr)
         return 2
 
-    jobs: list[dict[str, Any]] = []
-    for algo in algos:
-        for j, d in enumerate(args.dofs):
-            sigma = default_sigma(d) if args.sigma is None else args.sigma[min(j, len(args.sigma) - 1)]
-            for seed in range(args.seeds):
-                jobs.append(
-                    {
-                        "algo": algo,
-                        "algo_params": {"c": args.c} if algo == "pi2" else {},
-                        "dofs": d,
-                        "seed": seed,
-                        "task": _task_params(args, d),
-                        "exploration": {
-                            "kind": args.noise,
-                            "sigma": sigma,
-                            "schedule": args.schedule,
-                            "decay": args.decay,
-                            "floor": args.floor,
-                            "n_updates": args.updates,
-                        },
-                        "learner": {
-                            "n_updates": args.updates,
-                            "n_rollouts": args.rollouts,
-                            "n_reuse": args.reuse,
-                            "n_new": args.new,
-                            "run_id": f"viapoint-{algo}-{d}dof-seed{seed}",
-                        },
-                    }
-                )
     t0 = time.perf_counter()
-    if args.workers > 1:
-        with ProcessPoolExecutor(args.workers) as pool:
-            outs = list(pool.map(run_one, jobs))
-    else:
-        outs = []
-        for job in jobs:
-            outs.append(run_one(job))
-            if not args.quiet:
-                print(
-                    f"  {job['algo']} {job['dofs']:>2} DOF seed {job['seed']}: "
-                    f"final {outs[-1]['curve'][-1]:.0f}",
-                    file=sys.stderr,
-                )
+    outs = run_jobs(jobs, args.workers, args.quiet)
     wall = time.perf_counter() - t0
-
-    results = []
-    for algo in algos:
-        for d in args.dofs:
-            runs = [(j, o) for j, o in zip(jobs, outs, strict=True) if j["algo"] == algo and j["dofs"] == d]
-            curves = np.array([o["curve"] for _, o in runs])
-            finals = curves[:, -1]
-            conv = [updates_to_within(c) for c in curves]
-            mean_curve = curves.mean(axis=0)
-            terms = {
-                k: float(np.mean([o["final_terms"][k] for _, o in runs])) for k in runs[0][1]["final_terms"]
-            }
-            init_terms = runs[0][1]["initial_terms"]
-            paper = PAPER.get(algo, {}).get(d)
-            results.append(
-                {
-                    "algo": algo,
-                    "dofs": d,
-                    "seeds": len(runs),
-                    "final_cost_mean": float(finals.mean()),
-                    "final_cost_std": float(finals.std()),
-                    "rollouts": int(runs[0][1]["rollouts"]),
-                    "curves": curves.tolist(),
-                    "curve_rollouts": runs[0][1]["curve_rollouts"],
-                    "initial_cost": float(curves[0, 0]),
-                    "updates_to_5pct": conv,
-                    "updates_to_5pct_mean_curve": updates_to_within(mean_curve),
-                    "update_time_ms": float(np.median([o["update_time_ms"] for _, o in runs])),
-                    "final_terms_mean": terms,
-                    "initial_terms": init_terms,
-                    "paper_mean": paper[0] if paper else None,
-                    "paper_std": paper[1] if paper else None,
-                    "settings": {k: v for k, v in runs[0][0].items() if k not in ("seed",)},
-                    "_paths": (runs[0][1]["path_initial"], runs[0][1]["path_final"]),
-                }
-            )
+    results = summarise(jobs, outs)
 
     _print_table(results)
     print(f"({len(jobs)} runs, {wall:.1f} s wall)")
@@ -290,6 +410,17 @@ def _print_table(results: list[dict[str, Any]]) -> None:
                 cell += f" [{r['paper_mean']:.0f} +- {r['paper_std']:.0f}]"
             row += f"{cell:>34}"
         print(row)
+    if any("gradient_target" in r for r in results):
+        print("Roll-outs (mean curve) to reach the best gradient method's final cost X, and budget")
+        for d in dofs:
+            rs = [r for r in results if r["dofs"] == d and "gradient_target" in r]
+            if not rs:
+                continue
+            tgt = rs[0]["gradient_target"]
+            reach = [r["rollouts_to_gradient_final"] for r in rs]
+            reach = ["-" if n is None else n for n in reach]
+            cells = ", ".join(f"{r['algo']} {n}/{r['rollouts']}" for r, n in zip(rs, reach, strict=True))
+            print(f"  {d:>2} DOF, X = {tgt['cost']:.0f} ({tgt['algo']}): {cells}")
     for r in results:
         t = r["final_terms_mean"]
         print(
@@ -299,6 +430,22 @@ def _print_table(results: list[dict[str, Any]]) -> None:
             f" {t['acceleration']:.0f} + control {t['control']:.0f} (via error {t['via_error']:.4f});"
             f" initial {r['initial_cost']:.0f}; update {r['update_time_ms']:.2f} ms"
         )
+
+
+def _curve_axes(ax: Any, results: list[dict[str, Any]], d: int) -> None:
+    for r in (r for r in results if r["dofs"] == d):
+        curves = np.array(r["curves"])
+        x = np.array(r["curve_rollouts"])
+        mean, std = curves.mean(axis=0), curves.std(axis=0)
+        (line,) = ax.plot(x, mean, label=f"{r['algo'].upper()} ({r['seeds']} seeds)")
+        ax.fill_between(x, np.maximum(mean - std, 1e-9), mean + std, color=line.get_color(), alpha=0.2)
+        if r["paper_mean"] is not None:
+            ax.axhline(r["paper_mean"], color=line.get_color(), ls=":", lw=1)
+    ax.set_yscale("log")
+    ax.set_xlabel("roll-outs")
+    ax.set_ylabel("cost")
+    ax.set_title(f"{d}-DOF via-point (dotted: paper's final)")
+    ax.legend(fontsize=7)
 
 
 def _plot(results: list[dict[str, Any]], out: Path, via_time: float, dt: float) -> list[Path]:
@@ -313,45 +460,46 @@ def _plot(results: list[dict[str, Any]], out: Path, via_time: float, dt: float) 
     dofs = sorted({r["dofs"] for r in results})
     written = []
 
-    fig, axes = plt.subplots(1, len(dofs), figsize=(4.5 * len(dofs), 3.6), squeeze=False)
+    fig, axes = plt.subplots(1, len(dofs), figsize=(4.8 * len(dofs), 3.8), squeeze=False)
     for ax, d in zip(axes[0], dofs, strict=True):
-        for r in (r for r in results if r["dofs"] == d):
-            curves = np.array(r["curves"])
-            x = np.array(r["curve_rollouts"])
-            mean, std = curves.mean(axis=0), curves.std(axis=0)
-            (line,) = ax.plot(x, mean, label=f"{r['algo'].upper()} ({r['seeds']} seeds)")
-            ax.fill_between(x, np.maximum(mean - std, 1e-9), mean + std, color=line.get_color(), alpha=0.25)
-            if r["paper_mean"] is not None:
-                ax.axhline(r["paper_mean"], color=line.get_color(), ls=":", lw=1, label="paper final")
-        ax.set_yscale("log")
-        ax.set_xlabel("roll-outs")
-        ax.set_ylabel("cost")
-        ax.set_title(f"{d}-DOF via-point")
-        ax.legend(fontsize=8)
+        _curve_axes(ax, results, d)
     fig.tight_layout()
     path = out / "viapoint_learning_curves.png"
     fig.savefig(path, dpi=120)
     plt.close(fig)
     written.append(path)
+    if len({r["algo"] for r in results}) > 1:
+        for d in dofs:  # one figure per DOF count with every updater, like the paper's Fig. 1a, c, e
+            fig, ax = plt.subplots(figsize=(6.4, 4.4))
+            _curve_axes(ax, results, d)
+            fig.tight_layout()
+            path = out / f"viapoint_learning_curves_{d}dof.png"
+            fig.savefig(path, dpi=120)
+            plt.close(fig)
+            written.append(path)
 
     fig, axes = plt.subplots(1, len(dofs), figsize=(4.2 * len(dofs), 4.2), squeeze=False)
     via_index = round(via_time / dt)
     for ax, d in zip(axes[0], dofs, strict=True):
-        r = next(r for r in results if r["dofs"] == d)
-        y0, y1 = (np.array(p) for p in r["_paths"])
-        ee0, ee1 = end_effector(y0), end_effector(y1)
+        rs = [r for r in results if r["dofs"] == d]
+        lead = next((r for r in rs if r["algo"] == "pi2"), rs[0])
+        y0 = np.array(lead["_paths"][0])
+        y1 = np.array(lead["_paths"][1])
         for i in range(0, len(y1), max(1, len(y1) // 10)):
             pts = joint_positions(y1[i])
-            ax.plot(pts[:, 0], pts[:, 1], color="0.6", lw=0.8)
+            ax.plot(pts[:, 0], pts[:, 1], color="0.7", lw=0.8)
+        ee0 = end_effector(y0)
         ax.plot(ee0[:, 0], ee0[:, 1], "k--", label="initial")
-        ax.plot(ee1[:, 0], ee1[:, 1], "b-", label=f"{r['algo'].upper()} learned (seed 0)")
-        ax.plot(*ee1[via_index], "bo", ms=4)
+        for r in rs:
+            ee1 = end_effector(np.array(r["_paths"][1]))
+            (line,) = ax.plot(ee1[:, 0], ee1[:, 1], "-", label=f"{r['algo'].upper()} (seed 0)")
+            ax.plot(*ee1[via_index], "o", color=line.get_color(), ms=3)
         ax.plot(0.5, 0.5, "r*", ms=12, label="via-point G")
         ax.set_aspect("equal")
         ax.set_xlim(-0.1, 1.1)
         ax.set_ylim(-0.1, 1.0)
-        ax.set_title(f"{d}-DOF end-effector path")
-        ax.legend(fontsize=8, loc="lower left")
+        ax.set_title(f"{d}-DOF end-effector path ({lead['algo'].upper()} arm)")
+        ax.legend(fontsize=7, loc="lower left")
     fig.tight_layout()
     path = out / "viapoint_paths.png"
     fig.savefig(path, dpi=120)
