@@ -91,14 +91,16 @@ def test_killed_learner_loses_at_most_the_trial_in_flight(tmp_path, capsys):
     assert [u.update for u in run.updates] == list(range(n))
     accepted = run.accepted()
     assert (0, -1) in accepted
-    for u in range(n):  # complete up to the last update: its roll-outs and the evaluation after it
+    for u in range(n):  # complete up to the last update: every roll-out it used is there
         for k in range(10 if u == 0 else 5):
             assert (u, k) in accepted, (u, k)
-        assert (u + 1, -1) in accepted
-    # beyond the last update: only the next update's trials (its roll-outs, the evaluation after it) --
-    # the kill lost at most the one in flight: the update message itself or a roll-out result
-    beyond = [k for k in accepted if k[0] > n or (k[0] == n and k[1] >= 0)]
-    assert set(beyond) <= {(n, k) for k in range(5)} | {(n + 1, -1)}, beyond
+    # nothing recorded is missing in between: results can be ahead of the last recorded update only by
+    # what was in flight (the next update's batch; the learner may run an update's evaluation with the
+    # following batch), never by a later update -- a lost update message would show up here
+    assert max(u for u, _ in accepted) <= n + 1, (n, sorted(k for k in accepted if k[0] >= n))
+    with open_bag(bag) as b:
+        last_topic = list(b.raw())[-1].topic
+    assert last_topic != REQUESTS  # the bag ends at a trial boundary (end_trial after a result / update)
     kept = int(out.split("kept ")[1].split(" ")[0])
     assert kept == sum(t.count for t in run.topics.values())
 
