@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from rclpy.duration import Duration
 from rclpy.node import Node
 
 from pi2_msgs.msg import PolicyUpdate, RunInfo
@@ -241,6 +242,9 @@ class LearnerNode(Node):
             f"noiseless cost {curve[0]:.6g} -> {curve[-1]:.6g}; {self.pool.reissues} reissued; "
             f"roll-outs per executor {dict(sorted(self.pool.served.items()))}"
         )
+        # Reliable delivery ends with the publisher: let every subscriber acknowledge the last updates first.
+        if not self.updates_pub.wait_for_all_acked(Duration(seconds=5.0)):
+            log.warning("not every subscriber acknowledged the last policy updates within 5 s")
         return 0
 
 

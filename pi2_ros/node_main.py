@@ -49,6 +49,12 @@ def run_node(
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         return 0
+    except Exception:
+        # Ctrl-C/SIGTERM shut the context down under a callback that was about to publish: that is a clean
+        # stop, not a crash. Anything raised while the context is still valid is a real error.
+        if rclpy.ok():
+            raise
+        return 0
     finally:
         if node is not None:
             close = getattr(node, "close", None)

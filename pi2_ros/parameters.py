@@ -8,6 +8,7 @@ rclpy), reads them back, and raises :class:`ParameterError` naming the parameter
 
 from __future__ import annotations
 
+import array
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -53,10 +54,19 @@ class Param:
                     f"parameter '{self.name}' = {value!r} is out of range [{self.low}, {self.high}]"
                 )
         if isinstance(self.default, list) and self.default and isinstance(self.default[0], float):
+            if isinstance(value, (int, float)) and not isinstance(value, bool):
+                value = [float(value)]  # one number stands for a list of one
+            if not isinstance(value, list) or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) for v in value
+            ):
+                raise ParameterError(
+                    f"parameter '{self.name}' must be a number or a list of numbers, got {value!r}"
+                )
             if not value:
                 raise ParameterError(f"parameter '{self.name}' must hold at least one number")
             for v in value:
                 Param(self.name, 0.0, self.description, self.low, self.high).check(float(v))
+            return [float(v) for v in value]
         if self.choices is not None and value not in self.choices:
             raise ParameterError(f"parameter '{self.name}' = {value!r} is not one of {list(self.choices)}")
         return value
@@ -64,7 +74,7 @@ class Param:
 
 def declare_all(node: Any, params: Sequence[Param]) -> dict[str, Any]:
     """Declare every parameter on ``node`` (an rclpy Node) and return their checked values by name."""
-    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
     from rclpy.exceptions import InvalidParameterValueException, ParameterException
 
     values: dict[str, Any] = {}
@@ -76,7 +86,7 @@ def declare_all(node: Any, params: Sequence[Param]) -> dict[str, Any]:
             descriptor.integer_range = [IntegerRange(
                 from_value=int(p.low), to_value=int(p.high if p.high is not None else 2**62), step=1)]
         elif isinstance(p.default, list) and p.default and isinstance(p.default[0], float):
-            descriptor.type = ParameterType.PARAMETER_DOUBLE_ARRAY
+            descriptor.dynamic_typing = True  # a number or a list of numbers; checked below
         elif isinstance(p.default, float) and p.low is not None and p.high is not None:
             descriptor.floating_point_range = [FloatingPointRange(
                 from_value=float(p.low), to_value=float(p.high), step=0.0)]
@@ -86,7 +96,9 @@ def declare_all(node: Any, params: Sequence[Param]) -> dict[str, Any]:
             raise ParameterError(f"parameter '{p.name}': {exc}") from exc
         if isinstance(p.default, float) and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
-        values[p.name] = p.check(list(value) if isinstance(p.default, list) else value)
+        if isinstance(value, (list, tuple, array.array)):
+            value = list(value)  # rclpy gives array parameters as array.array
+        values[p.name] = p.check(value)
     return values
 
 

@@ -70,7 +70,7 @@ class NodeProcess:
         self.signal_group(signal.SIGKILL)
         self.wait(5.0)
 
-    def stop(self, timeout: float = 10.0) -> int:
+    def stop(self, timeout: float = 30.0) -> int:
         """Stop cleanly: SIGINT, then SIGTERM, then SIGKILL, each given ``timeout / 3`` seconds."""
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
             if not self.alive():
