@@ -224,3 +224,33 @@ def test_one_update_with_the_core_learner_and_reuse(task):
     assert learner.curve_rollouts == [0, 4, 6]
     assert trials_to_fraction(np.array([10.0, 8.0, 3.0, 2.0]), np.array([0, 10, 15, 20]), 2.0) == 15
     assert trials_to_fraction(np.array([10.0, 12.0]), np.array([0, 10]), 10.0) is None
+
+
+def test_bench_run_writes_the_summary_json(tmp_path):
+    import json
+
+    from pi2_ros.bench import dog as bench
+
+    parser = argparse.ArgumentParser()
+    bench.add_arguments(parser)
+    out = tmp_path / "dog.json"
+    argv = ["--runs", "1", "--trials", "10", "--workers", "1", "--json", str(out), "--quiet"]
+    args = parser.parse_args(argv)
+    assert bench.run(args) == 0
+    data = json.loads(out.read_text())
+    for key in (
+        "runs",
+        "initial_cost_mean",
+        "final_cost_mean",
+        "final_cost_std",
+        "jump_gain_m_mean",
+        "jump_gain_m_std",
+        "across_runs",
+        "curves",
+        "most_improvement_within_30_trials",
+        "realtime",
+    ):
+        assert key in data
+    assert data["runs"] == 1 and len(data["curves"]) == 1 and len(data["curves"][0]) == 2
+    assert data["realtime"]["realtime_factor"] > 0
+    assert data["per_run"][0]["trials_to_80pct_of_best"] in (None, 10)

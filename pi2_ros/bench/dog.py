@@ -12,8 +12,8 @@ improvement, how often "most of the improvement within about 30 trials" holds, a
 time a 2 s roll-out runs on one core.  ``--out`` writes the learning curve (mean +- 1 std, like Fig. 2b).
 
 Exploration defaults (docs/dog.md says why): noise on the most active basis function of each DOF, held while
-that basis is most active (the paper's choice), std 400 (theta units) on thigh and knee, 100 on the hip
-abduction joints, annealed by 0.95 per update.
+that basis is most active (the paper's choice), std 1000 (theta units) on thigh and knee, 100 on the hip
+abduction joints, annealed by 0.85 per update.
 """
 
 from __future__ import annotations
@@ -30,9 +30,9 @@ import numpy as np
 __all__ = ["DEFAULTS", "add_arguments", "realtime_factor", "run", "run_one", "trials_to_fraction"]
 
 DEFAULTS: dict[str, Any] = {
-    "sigma": 400.0,
+    "sigma": 1000.0,
     "hip_sigma": 100.0,
-    "decay": 0.95,
+    "decay": 0.85,
     "floor": 0.0,
     "noise": "most_active",
 }
