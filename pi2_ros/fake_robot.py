@@ -9,7 +9,8 @@ from a real robot:
   ``header.stamp`` (zero: on receipt), interpolate from the state before the message to the first point,
   between points linearly (positions only) or with cubic Hermite segments (positions and velocities),
   hold the last point afterwards; a new message replaces the old one; an empty one holds where it is; a
-  message that does not name every joint of the robot is rejected (``allow_partial_joints_goal: false``);
+  message that does not name every joint of the robot is rejected (``allow_partial_joints_goal: false``),
+  and so is one whose last point has a nonzero velocity (``allow_nonzero_velocity_at_trajectory_end``);
 * publishes ``sensor_msgs/JointState`` on ``joint_states_topic`` (default ``/joint_states``) at ``rate`` Hz,
   stamped with the node's clock, like ``joint_state_broadcaster``.
 
@@ -46,6 +47,9 @@ PARAMS = [
           "JointTrajectory command topic (a JointTrajectoryController's ~/joint_trajectory)"),
     Param("joint_states_topic", "/joint_states", "JointState topic (joint_state_broadcaster's)"),
     Param("publish_velocities", True, "fill JointState.velocity"),
+    Param("allow_nonzero_velocity_at_trajectory_end", False,
+          "as the JointTrajectoryController parameter (false in Jazzy): reject a trajectory whose last point "
+          "has a nonzero velocity"),
 ]
 
 #: joint_state_broadcaster and the JointTrajectoryController subscribe/publish with the system default QoS.
@@ -101,6 +105,7 @@ class FakeRobotNode(Node):
         self.error_amplitude = p["tracking_error"]
         self.error_frequency = p["tracking_error_frequency"]
         self.publish_velocities = p["publish_velocities"]
+        self.allow_moving_end = p["allow_nonzero_velocity_at_trajectory_end"]
         self._actual = q0.copy()
         self._measured_prev: np.ndarray | None = None
         now = self._now()
@@ -147,6 +152,10 @@ class FakeRobotNode(Node):
         tfs = np.array([pt.time_from_start.sec + pt.time_from_start.nanosec * 1e-9 for pt in m.points])
         if np.any(np.diff(tfs) <= 0) or tfs[0] < 0 or not np.all(np.isfinite(q)):
             self.get_logger().error(f"rejected trajectory #{self.received}: bad times or values")
+            return
+        if v is not None and not self.allow_moving_end and np.any(v[-1] != 0.0):
+            self.get_logger().error(f"rejected trajectory #{self.received}: the velocity of its last point "
+                                    f"is not zero ({v[-1].tolist()})")
             return
         stamp = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
         start = stamp if stamp > 0 else now

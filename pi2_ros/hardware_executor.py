@@ -759,7 +759,12 @@ class HardwareExecutorNode(Node):
             latest = self._latest()
             start_error = float(np.max(np.abs(latest[1] - context.start)))
             # Record at least 1.5 DMP steps past the end: the cost needs the sample at t_N = T + dt.
-            t0, worst = self._move(fine.t, fine.y, fine.yd, "the roll-out", tail=1.5 * context.dmp.config.dt)
+            # The last point's velocity is sent as 0: a JointTrajectoryController with
+            # allow_nonzero_velocity_at_trajectory_end: false (Jazzy's default) rejects anything else, and
+            # the robot stops there anyway. The knots (hence the sampled positions) are unchanged.
+            sent_v = fine.yd.copy()
+            sent_v[-1] = 0.0
+            t0, worst = self._move(fine.t, fine.y, sent_v, "the roll-out", tail=1.5 * context.dmp.config.dt)
         except Refused as exc:
             self._refuse(m, str(exc))
             return

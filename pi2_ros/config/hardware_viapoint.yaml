@@ -47,3 +47,4 @@ fake_robot:
     trajectory_topic: /joint_trajectory_controller/joint_trajectory
     joint_states_topic: /joint_states
     publish_velocities: true
+    allow_nonzero_velocity_at_trajectory_end: false   # as Jazzy's JointTrajectoryController
