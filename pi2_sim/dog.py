@@ -65,6 +65,8 @@ ROLL_THRESHOLD = 0.3
 YAW_THRESHOLD = 0.1
 ANGLE_WEIGHT = 100.0
 TERMINAL_WEIGHT = 50000.0
+# "the whole body beyond the gap" also asks that the dog ends on its feet: final |roll|, |pitch| below this
+UPRIGHT_LIMIT = 0.5
 
 
 def _check_plan(q_des: np.ndarray) -> np.ndarray:
@@ -352,12 +354,16 @@ class DogTask(_task_base()):
         q[-1] += hold.sum()
         nose_x = float(st.nose[-1, 0])
         phi = terminal_cost(nose_x, self.goal_x)
+        # landed on its feet: not on its side or back, not standing on its nose or tail
+        upright = abs(st.rpy[-1, 0]) < UPRIGHT_LIMIT and abs(st.rpy[-1, 1]) < UPRIGHT_LIMIT
         meas = {
             "nose_x": nose_x,
             "min_x": st.min_x,
             "hind_x": float(st.final_feet[2:, 0].min()),
             "front_x": float(st.final_feet[:2, 0].min()),
-            "across": float(st.min_x > FAR_EDGE_X),
+            "beyond": float(st.min_x > FAR_EDGE_X),
+            "upright": float(upright),
+            "across": float(st.min_x > FAR_EDGE_X and upright),
             "max_abs_roll": float(np.abs(st.rpy[:, 0]).max()),
             "max_abs_yaw": float(np.abs(st.rpy[:, 2]).max()),
             "roll_yaw_cost": float(angles.sum() + hold.sum()),

@@ -34,10 +34,10 @@ __all__ = [
 STRIP_TIMES = (0.0, 0.30, 0.42, 0.55, 0.75, 2.0)
 
 
-def _camera(p, width: int, height: int, target_x: float = 0.5):
+def _camera(p, width: int, height: int, target_x: float = 0.6):
     view = p.computeViewMatrixFromYawPitchRoll(
         cameraTargetPosition=[target_x, 0.0, 0.12],
-        distance=1.45,
+        distance=1.6,
         yaw=0.0,
         pitch=-6.0,
         roll=0.0,
@@ -119,7 +119,14 @@ def _strip_figure(rows, labels, times, path: str | Path) -> Path:
             ax.set_xticks([])
             ax.set_yticks([])
             ax.set_title(f"t = {t:.2f} s", fontsize=8)
-        across = "whole body beyond the gap" if meas["across"] else "body straddles the gap"
+        if meas["across"]:
+            across = "whole body beyond the gap"
+        elif meas.get("beyond"):
+            across = "beyond the gap, fallen over"
+        elif not meas.get("upright", 1.0):
+            across = "fallen over"
+        else:
+            across = "body straddles the gap"
         axes[r, 0].set_ylabel(f"{label}\nnose x = {meas['nose_x']:.2f} m\n{across}", fontsize=8)
     title = f"A1 jumping a {D.GAP_M * 100:.0f} cm gap (far edge at x = {D.FAR_EDGE_X:.2f} m)"
     fig.suptitle(title, fontsize=9)

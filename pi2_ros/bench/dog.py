@@ -86,7 +86,6 @@ def run_one(args: argparse.Namespace, seed: int, executor: Any, task: Any) -> di
     """One learning run; returns its curve and landing measurements."""
     from pi2_ros.core.learner import Callback, Learner, LearnerConfig
     from pi2_ros.core.updaters import make_updater
-    from pi2_sim.dog import FAR_EDGE_X
 
     n_updates = 1 + max(0, (args.trials - args.rollouts) // (args.rollouts - args.reuse))
     evals: list[dict[str, float]] = []
@@ -115,6 +114,8 @@ def run_one(args: argparse.Namespace, seed: int, executor: Any, task: Any) -> di
     trials = np.array(learner.curve_rollouts)
     nose = np.array([e["nose_x"] for e in evals])
     min_x = np.array([e["min_x"] for e in evals])
+    across = np.array([bool(e["across"]) for e in evals])
+    beyond = np.array([bool(e.get("beyond", e["across"])) for e in evals])
     best = int(np.argmin(curve))
     return {
         "seed": seed,
@@ -127,11 +128,13 @@ def run_one(args: argparse.Namespace, seed: int, executor: Any, task: Any) -> di
         "initial_nose_x": float(nose[0]),
         "final_nose_x": float(nose[-1]),
         "jump_gain_m": float(nose[-1] - nose[0]),
-        "across": bool(min_x[-1] > FAR_EDGE_X),
+        "across": bool(across[-1]),
+        "beyond_but_fallen": bool(beyond[-1] and not across[-1]),
         "best_cost": float(curve[best]),
         "best_trials": int(trials[best]),
         "best_jump_gain_m": float(nose[best] - nose[0]),
-        "best_across": bool(min_x[best] > FAR_EDGE_X),
+        "best_across": bool(across[best]),
+        "across_at": [int(t) for t, a in zip(trials, across, strict=True) if a],
         "trials_to_80pct_of_best": trials_to_fraction(curve, trials, curve[best], 0.8),
         "trials_to_80pct_of_final": trials_to_fraction(curve, trials, curve[-1], 0.8),
         "theta_final": learner.theta.tolist(),
@@ -180,6 +183,7 @@ def _summary(results: list[dict[str, Any]], args: argparse.Namespace, rt: dict[s
         "jump_gain_m_mean": float(gains.mean()),
         "jump_gain_m_std": float(gains.std()),
         "across_runs": int(sum(r["across"] for r in results)),
+        "beyond_but_fallen_runs": int(sum(r["beyond_but_fallen"] for r in results)),
         "best_across_runs": int(sum(r["best_across"] for r in results)),
         "most_improvement_within_30_trials": within30,
         "per_run": [
@@ -191,6 +195,7 @@ def _summary(results: list[dict[str, Any]], args: argparse.Namespace, rt: dict[s
                     "final_cost",
                     "jump_gain_m",
                     "across",
+                    "beyond_but_fallen",
                     "best_cost",
                     "best_trials",
                     "best_jump_gain_m",
