@@ -346,7 +346,6 @@ class HardwareExecutorNode(Node):
         self._samples: deque[tuple[float, np.ndarray, np.ndarray | None]] = deque(maxlen=50000)
         self._last_receipt: float | None = None  # time.monotonic() of the latest JointState
         self._last_missing: list[str] = []       # configured joints the latest JointState lacked
-        self._last_offset = 0.0                  # receipt time - header stamp of the latest JointState [s]
         self._armed = bool(p["armed_on_start"])
         self._disarm_reason = "" if self._armed else "not armed at start-up (armed_on_start: false)"
         self._abort = threading.Event()  # wakes the worker; whether it applies is decided by the counter
@@ -443,7 +442,6 @@ class HardwareExecutorNode(Node):
         with self._lock:
             self._last_receipt = receipt_mono
             self._last_missing = missing
-            self._last_offset = receipt - stamp
             if entry is not None and (not self._samples or entry[0] > self._samples[-1][0]):
                 self._samples.append(entry)
 
@@ -513,22 +511,29 @@ class HardwareExecutorNode(Node):
         topic = self.p["joint_states_topic"]
         timeout = self.p["joint_state_timeout"]
         with self._lock:
-            receipt, missing, offset = self._last_receipt, list(self._last_missing), self._last_offset
-            has_sample = bool(self._samples)
+            receipt, missing = self._last_receipt, list(self._last_missing)
+            latest = self._samples[-1] if self._samples else None
         if receipt is None:
             raise Refused(f"no joint states received on {topic}: is the robot driver / "
                           "joint_state_broadcaster running?")
-        age = time.monotonic() - receipt
-        if age > timeout:
-            raise Refused(f"joint states on {topic} are stale: the latest is {age:.3f} s old "
+        # Stale: nothing has arrived for a while, or the newest usable measurement is old by its stamp
+        # (which also covers a driver or a transport that lags).
+        silence = time.monotonic() - receipt
+        if silence > timeout:
+            raise Refused(f"joint states on {topic} are stale: the latest arrived {silence:.3f} s ago "
                           f"(joint_state_timeout {timeout} s)")
         if missing:
             raise Refused(f"joint states on {topic} lack configured joint(s) {missing}")
-        if abs(offset) > timeout:
-            raise Refused(f"joint state stamps on {topic} are {offset:+.3f} s off this node's clock "
-                          f"(more than joint_state_timeout {timeout} s): clocks not synchronised?")
-        if not has_sample:
-            raise Refused(f"joint states on {topic} hold non-finite positions")
+        if latest is None:
+            raise Refused(f"joint states on {topic} hold no usable positions")
+        age = self._now() - latest[0]
+        if age > timeout:
+            raise Refused(f"joint states on {topic} are stale: the latest is {age:.3f} s old by its stamp "
+                          f"(joint_state_timeout {timeout} s; if they keep arriving, the driver lags or the "
+                          "clocks are not synchronised)")
+        if age < -timeout:
+            raise Refused(f"joint states on {topic} are stamped {-age:.3f} s in the future of this node's "
+                          "clock: clocks not synchronised?")
 
     def _controller_problem(self) -> None:
         deadline = time.monotonic() + 2.0  # discovery of a controller that just started
