@@ -483,11 +483,12 @@ def test_missing_stale_and_incomplete_joint_states_are_refused(tmp_path, operato
         r = operator.result(0)
         assert r.status == REFUSED and "no joint states received on /joint_states" in r.message, r.message
 
-        def publish(names, seconds):
+        def publish(names, seconds, stamp_age=0.0):
             end = time.monotonic() + seconds
             while time.monotonic() < end:
                 m = JointState(name=names, position=[0.0] * len(names), velocity=[0.0] * len(names))
-                m.header.stamp = operator.node.get_clock().now().to_msg()
+                ns = operator.node.get_clock().now().nanoseconds - round(stamp_age * 1e9)
+                m.header.stamp.sec, m.header.stamp.nanosec = ns // 10**9, ns % 10**9
                 operator.state_pub.publish(m)
                 operator.spin_for(0.01)
 
@@ -504,6 +505,14 @@ def test_missing_stale_and_incomplete_joint_states_are_refused(tmp_path, operato
         publish(["joint1"], 0.3)
         r = operator.result(2)
         assert r.status == REFUSED and "lack configured joint(s) ['joint2']" in r.message, r.message
+
+        # Arriving now, but measured 1 s ago (a lagging driver, or clocks apart): stale too.
+        msg, _, _ = _request(PARAMS_2DOF, 3)
+        publish(["joint1", "joint2"], 0.2, stamp_age=1.0)
+        operator.send(msg)
+        publish(["joint1", "joint2"], 0.3, stamp_age=1.0)
+        r = operator.result(3)
+        assert r.status == REFUSED and "s old by its stamp" in r.message, r.message
         assert operator.trajectories == []
     finally:
         _stop_all(executor)
