@@ -85,7 +85,7 @@ PARAMS = [
     Param("heartbeat_period", 0.5, "seconds between two ExecutorStatus messages", low=0.01, high=60.0),
     Param("tasks", ["viapoint"], "task names this executor runs (each needs a builder in STATE_BUILDERS)"),
     Param("joint_names", ["joint1", "joint2"], "controller joints in DMP order: DOF i drives joint_names[i]"),
-    Param("position_min", [-3.1, -3.1], "lower position limit per joint [rad] (write floats: -1.0, not -1)"),
+    Param("position_min", [-3.1, -3.1], "lower position limit per joint [rad]"),
     Param("position_max", [3.1, 3.1], "upper position limit per joint [rad]"),
     Param("velocity_max", [2.0, 2.0], "velocity limit per joint [rad/s], applied to |velocity|"),
     Param("trajectory_topic", "/joint_trajectory_controller/joint_trajectory",
@@ -322,7 +322,7 @@ class HardwareExecutorNode(Node):
             values = p[name]
             if len(values) != n or not all(isinstance(v, float) and math.isfinite(v) for v in values):
                 raise ParameterError(
-                    f"parameter '{name}' must hold {n} finite floats (one per joint of joint_names), "
+                    f"parameter '{name}' must hold {n} finite numbers (one per joint of joint_names), "
                     f"got {values}")
         self.position_min = np.asarray(p["position_min"], float)
         self.position_max = np.asarray(p["position_max"], float)
@@ -340,7 +340,6 @@ class HardwareExecutorNode(Node):
                     f"{sorted(STATE_BUILDERS)}")
         self.executor_id = p["executor_id"] or f"{node_name}_{socket.gethostname()}_{os.getpid()}"
         self.heartbeat_period = p["heartbeat_period"]
-        self._index = {name: i for i, name in enumerate(self.joints)}
 
         self._lock = threading.Lock()
         self._samples: deque[tuple[float, np.ndarray, np.ndarray | None]] = deque(maxlen=50000)

@@ -3,7 +3,6 @@
 # JointTrajectoryController named joint_trajectory_controller. The same file configures the test robot
 # (`python -m pi2_ros.fake_robot --ros-args --params-file ...`). See docs/hardware.md for every parameter.
 #
-# Floats must be written as floats (1.0, not 1): a list of ints is a different ROS parameter type.
 # The via-point roll-out moves joint2 by pi/2 in 0.5 s (peak about 5.7 rad/s, joint1 about 2.8 rad/s), so
 # the velocity limits below are those of this toy task. On a real arm, set YOUR robot's limits here and
 # slow the task down instead (e.g. task_params {"n_dofs": 2, "duration": 2.0}), never the other way round.
