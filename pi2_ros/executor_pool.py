@@ -23,6 +23,7 @@ from typing import Any
 
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message, serialize_message
 
 from pi2_msgs.msg import ExecutorStatus, RolloutResult
 from pi2_msgs.msg import RolloutRequest as RequestMsg
@@ -66,7 +67,8 @@ class RosExecutorPool:
         heartbeat_timeout: seconds without a heartbeat after which an executor counts as dead.
         executor_wait: seconds to wait for a live executor before giving up (ExecutorGone).
         max_attempts: attempts per roll-out before the batch fails (ExecutorGone).
-        on_message: called with every request published and every result received (recording hook).
+        on_message: called as ``on_message(kind, message, cdr_bytes)`` with every request published and every
+            result received (the recording hook); the bytes are the ones on the wire, serialized once.
     """
 
     def __init__(
@@ -77,7 +79,7 @@ class RosExecutorPool:
         heartbeat_timeout: float = 3.0,
         executor_wait: float = 60.0,
         max_attempts: int = 5,
-        on_message: Callable[[str, Any], None] | None = None,
+        on_message: Callable[[str, Any, bytes], None] | None = None,
     ) -> None:
         self.node = node
         self.context = context
@@ -87,9 +89,10 @@ class RosExecutorPool:
         self.max_attempts = max_attempts
         self.on_message = on_message
         self.peers: dict[str, _Peer] = {}
-        self._inbox: list[RolloutResult] = []
+        self._inbox: list[tuple[RolloutResult, bytes]] = []
         self._pub = node.create_publisher(RequestMsg, REQUESTS, WORK_QOS)
-        node.create_subscription(RolloutResult, RESULTS, self._inbox.append, WORK_QOS)
+        # Raw subscription: the pool deserializes, and the recorder gets the received bytes as they are.
+        node.create_subscription(RolloutResult, RESULTS, self._on_result, WORK_QOS, raw=True)
         node.create_subscription(ExecutorStatus, STATUS, self._on_status, STATUS_QOS)
         # A dedicated executor: rclpy.spin_once(node) would add and remove the node on the global executor
         # at every call, which costs more than a small message's whole round trip.
@@ -98,6 +101,9 @@ class RosExecutorPool:
         self._warned_versions: set[str] = set()
         self.reissues = 0
         self.served: dict[str, int] = {}  # accepted results per executor
+
+    def _on_result(self, raw: bytes) -> None:
+        self._inbox.append((deserialize_message(raw, RolloutResult), raw))
 
     # --- executors ----------------------------------------------------------------------------------
 
@@ -170,9 +176,10 @@ class RosExecutorPool:
         self.peers[target].outstanding.add(index)
         ctx = RequestContext(**{**self.context.__dict__, "executor_id": target, "attempt": pending.attempt})
         m = request_to_msg(pending.request, ctx)
-        self._pub.publish(m)
+        raw = serialize_message(m)
+        self._pub.publish(raw)
         if self.on_message is not None:
-            self.on_message("request", m)
+            self.on_message("request", m, raw)
 
     def _retry(self, index: int, pending: _Pending, reason: str) -> None:
         req = pending.request
@@ -200,9 +207,9 @@ class RosExecutorPool:
         while pending:
             self._spin(0.01)
             inbox, self._inbox[:] = list(self._inbox), []
-            for m in inbox:
+            for m, raw in inbox:
                 if self.on_message is not None:
-                    self.on_message("result", m)
+                    self.on_message("result", m, raw)
                 if m.run_id != requests[0].run_id:
                     continue
                 i = keys.get((m.update, m.rollout))

@@ -189,10 +189,11 @@ class LearnerNode(Node):
         self._publish = _Publish(self)
         self.learner = build_learner(self.config, self.task, executor, callbacks=[self._publish])
 
-    def on_message(self, kind: str, m: Any) -> None:
-        """Recording hook: every request sent, result received and update published passes here."""
+    def on_message(self, kind: str, m: Any, data: bytes | None = None) -> None:
+        """Recording hook: every request sent, result received and update published passes here, with its
+        CDR bytes when the caller has them (then nothing is serialized twice)."""
         if self.recorder is not None:
-            self.recorder.record(_KIND_TOPICS[kind], m)
+            self.recorder.record(_KIND_TOPICS[kind], m, data)
             if kind != "request":
                 self.recorder.end_trial()  # durable now: a crash loses at most the trial in flight
 

@@ -85,8 +85,12 @@ class BagRecorder:
         )
         return conn
 
-    def record(self, topic: str, message: Any) -> None:
-        """Append ``message`` (any rclpy message object) on ``topic``, stamped with the current time."""
+    def record(self, topic: str, message: Any, data: bytes | None = None) -> None:
+        """Append ``message`` (any rclpy message object) on ``topic``, stamped with the current time.
+
+        ``data``: the message's CDR bytes when the caller has them already (what it published or received),
+        so that nothing is serialized twice.
+        """
         t0 = time.perf_counter()
         if self._writer.storage is None:
             raise RuntimeError(f"bag {self.path} is closed")
@@ -98,7 +102,7 @@ class BagRecorder:
             raise TypeError(f"topic {topic} is recorded as {conn.msgtype}, got a {msgtype_of(message)}")
         stamp = max(time.time_ns(), self._last_ns + 1)  # strictly increasing: readers sort by time
         self._last_ns = stamp
-        self._writer.write(conn, stamp, serialize_message(message))
+        self._writer.write(conn, stamp, serialize_message(message) if data is None else data)
         self.counts[topic] = self.counts.get(topic, 0) + 1
         self.busy_seconds += time.perf_counter() - t0
 
