@@ -360,6 +360,7 @@ class HardwareExecutorNode(Node):
         self._done = 0
         self._cache: dict[tuple[str, str], Task] = {}
         self._seen = {"states": None, "controller": None}
+        self._stopping = False
 
         self._results = self.create_publisher(RolloutResult, RESULTS, WORK_QOS)
         self._status = self.create_publisher(ExecutorStatus, STATUS, STATUS_QOS)
@@ -721,8 +722,12 @@ class HardwareExecutorNode(Node):
                 self._busy = False
 
     def _publish(self, result: CoreResult, job: _Job) -> None:
-        self._results.publish(result_to_msg(result, self.executor_id, job.context.attempt,
-                                            time.perf_counter() - job.received))
+        try:
+            self._results.publish(result_to_msg(result, self.executor_id, job.context.attempt,
+                                                time.perf_counter() - job.received))
+        except Exception as exc:  # the context is shut down (Ctrl-C during a roll-out): nobody to tell
+            self.get_logger().error(f"could not publish the result of roll-out {job.msg.update}/"
+                                    f"{job.msg.rollout}: {exc!r}")
 
     def _aborted(self) -> bool:
         """Whether an abort arrived since the current job began (a re-arm since then does not undo it)."""
@@ -816,6 +821,27 @@ class HardwareExecutorNode(Node):
             f"{float(np.sum(result.state_costs)) + result.terminal_cost:.4f}, max tracking error "
             f"{worst:.4f} rad")
 
+    def install_stop_handlers(self) -> None:
+        """Ctrl-C / SIGTERM while a roll-out runs: hold first, then stop as usual.
+
+        rclpy's own handler shuts the context down at once, after which nothing can be published, so the
+        controller would play the trajectory to its end. This handler (main thread only) sends the hold
+        while the context is still valid, then ends the node through ``KeyboardInterrupt`` (run_node's
+        clean stop). A second signal while stopping is only logged.
+        """
+        def handler(signum: int, _frame: object) -> None:
+            if self._stopping:
+                self.get_logger().warning(f"signal {signum} while stopping: ignored")
+                return
+            self._stopping = True
+            if self._busy:
+                self.abort(f"executor stopped by signal {signum}")
+            raise KeyboardInterrupt
+
+        self._stopping = False
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, handler)
+
     def close(self) -> None:
         """Stop the worker; a roll-out in progress is aborted (hold) first (called by run_node)."""
         if self._busy:
@@ -856,7 +882,13 @@ DESCRIPTION = (
 def main() -> int:
     # Diagnostics: `kill -USR1 <pid>` prints every thread's stack (worker and ROS callbacks) to stderr.
     faulthandler.register(signal.SIGUSR1, all_threads=True)
-    return run_node(HardwareExecutorNode, "pi2_ros hardware_executor", DESCRIPTION, PARAMS)
+
+    def make() -> HardwareExecutorNode:
+        node = HardwareExecutorNode()
+        node.install_stop_handlers()
+        return node
+
+    return run_node(make, "pi2_ros hardware_executor", DESCRIPTION, PARAMS)
 
 
 if __name__ == "__main__":

@@ -444,6 +444,25 @@ def test_abort_stops_motion_and_refuses_until_rearmed(tmp_path, operator):
         _stop_all(executor, robot)
 
 
+def test_stopping_the_executor_mid_rollout_holds_the_robot(tmp_path, operator):
+    robot = _node_process("fake_robot", "pi2_ros.fake_robot", tmp_path)
+    executor = _node_process("hardware_executor", "pi2_ros.hardware_executor", tmp_path)
+    try:
+        operator.watched.append(executor)
+        operator.wait_for_executor(executor, robot)
+        msg, _, _ = _request({"n_dofs": 2, "duration": 3.0}, 0)
+        operator.send(msg)
+        assert operator.spin_until(lambda: len(operator.trajectories) == 1, 10)
+        operator.spin_for(0.3)
+        assert executor.stop() == 0, executor.output()  # SIGINT, as Ctrl-C
+        assert operator.spin_until(lambda: len(operator.trajectories) == 2, 5), executor.output()
+        hold = operator.trajectories[1]
+        assert len(hold.points) == 1 and np.allclose(hold.points[0].velocities, 0)
+        assert "executor stopped by signal 2" in executor.output()
+    finally:
+        _stop_all(executor, robot)
+
+
 def test_confirmation_timeout_refuses_and_confirmation_runs(tmp_path, operator):
     robot = _node_process("fake_robot", "pi2_ros.fake_robot", tmp_path)
     executor = _node_process("hardware_executor", "pi2_ros.hardware_executor", tmp_path,
