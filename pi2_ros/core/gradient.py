@@ -64,9 +64,9 @@ __all__ = [
 
 #: Learning rates tuned on the via-point task by ``pi2 bench sweep`` (docs/updaters.md), by DOF count.
 TUNED_LEARNING_RATES: dict[str, dict[int, float]] = {
-    "reinforce": {2: 0.3, 10: 1.0, 50: 3.0},
-    "gpomdp": {2: 0.3, 10: 1.0, 50: 3.0},
-    "enac": {2: 0.3, 10: 1.0, 50: 3.0},
+    "reinforce": {2: 3.0, 10: 0.3, 50: 0.1},
+    "gpomdp": {2: 3.0, 10: 0.3, 50: 0.1},
+    "enac": {2: 0.015, 10: 0.02, 50: 0.1},
 }
 
 

@@ -50,8 +50,8 @@ __all__ = ["PI2CMA", "PIBB", "TUNED_SETTINGS", "CovarianceAdaptation", "clip_cov
 #: sigma0 = sigma_factor x the task's exploration sigma (pi2_sim.viapoint.recommended_sigma), the learner's
 #: n_reuse, and the updater keywords.
 TUNED_SETTINGS: dict[str, dict[str, float]] = {
-    "pi2_cma": {"sigma_factor": 1.0, "n_reuse": 5, "cov_rate": 0.1},
-    "pibb": {"sigma_factor": 2.0, "n_reuse": 0, "cov_rate": 0.1},
+    "pi2_cma": {"sigma_factor": 1.0, "n_reuse": 5, "cov_rate": 0.01, "decay": 0.99},
+    "pibb": {"sigma_factor": 1.5, "n_reuse": 0, "cov_rate": 0.01, "decay": 0.98},
 }
 
 
