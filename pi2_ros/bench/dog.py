@@ -172,6 +172,10 @@ def _summary(results: list[dict[str, Any]], args: argparse.Namespace, rt: dict[s
     init = np.array([r["initial_cost"] for r in results])
     t80 = [r["trials_to_80pct_of_best"] for r in results]
     within30 = sum(1 for t in t80 if t is not None and t <= 30)
+    # the same, counted only over runs whose best cost is at most half the initial one (a small improvement
+    # reaches 80 % of itself early; the paper's claim is about a large one)
+    big = [r for r in results if r["best_cost"] <= 0.5 * r["initial_cost"]]
+    within30_big = sum(1 for r in big if (r["trials_to_80pct_of_best"] or 10**9) <= 30)
     return {
         "runs": len(results),
         "trials": args.trials,
@@ -186,6 +190,8 @@ def _summary(results: list[dict[str, Any]], args: argparse.Namespace, rt: dict[s
         "beyond_but_fallen_runs": int(sum(r["beyond_but_fallen"] for r in results)),
         "best_across_runs": int(sum(r["best_across"] for r in results)),
         "most_improvement_within_30_trials": within30,
+        "runs_halving_the_cost": len(big),
+        "most_improvement_within_30_trials_of_those": within30_big,
         "per_run": [
             {
                 k: r[k]
