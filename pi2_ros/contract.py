@@ -12,6 +12,7 @@ from __future__ import annotations
 import array
 import json
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -20,12 +21,14 @@ import numpy as np
 from pi2_msgs import msg
 from pi2_ros.core.dmp import DMP, DMPConfig
 from pi2_ros.core.exploration import compress_noise, expand_noise
-from pi2_ros.core.task import RolloutRequest, RolloutResult
+from pi2_ros.core.task import RolloutRequest, RolloutResult, Task
 
 __all__ = [
     "CONTRACT_VERSION",
     "ContractError",
     "RequestContext",
+    "accept_request",
+    "check_matches_task",
     "check_version",
     "dmp_from_msg",
     "dmp_to_msg",
@@ -229,6 +232,43 @@ def request_from_msg(m: msg.RolloutRequest) -> tuple[RolloutRequest, RequestCont
         attempt=int(m.attempt), return_trajectory=bool(m.return_trajectory),
     )
     return request, context
+
+
+def check_matches_task(task: Task, context: RequestContext) -> None:
+    """The request's DMP must be the one the executor's task integrates and scores, or its costs would mean
+    nothing. Resolved values are compared (a task's config may leave beta_z/alpha_x/tau to their defaults)."""
+    a, b = dmp_to_msg(task.dmp(), task.start, task.goal), dmp_to_msg(context.dmp, context.start, context.goal)
+    for name in ("n_dofs", "n_bases", "duration", "dt", "alpha_z", "beta_z", "alpha_x", "tau"):
+        if getattr(a, name) != getattr(b, name):
+            raise ContractError(
+                f"request's DMP has {name} = {getattr(b, name)}, task {context.task!r} has {getattr(a, name)}"
+            )
+    if a.amplitude_scaling != b.amplitude_scaling:
+        raise ContractError(f"request's DMP amplitude_scaling differs from task {context.task!r}'s")
+    for name in ("start", "goal", "fit_amplitude"):
+        if not np.array_equal(np.asarray(getattr(a, name)), np.asarray(getattr(b, name)), equal_nan=True):
+            raise ContractError(f"request's DMP {name} differs from task {context.task!r}'s")
+
+
+def accept_request(
+    m: msg.RolloutRequest, tasks: Sequence[str], task_for: Callable[[str, dict[str, Any]], Task]
+) -> tuple[RolloutRequest, RequestContext, Task]:
+    """What every executor does with a request meant for it: validate it (:func:`request_from_msg`), check
+    it names one of ``tasks``, build or reuse its task with ``task_for(name, params)`` and check the request's
+    DMP is that task's.
+
+    Raises:
+        ContractError: anything wrong, with the reason an executor answers in its refused result.
+    """
+    request, context = request_from_msg(m)
+    if context.task not in tasks:
+        raise ContractError(f"unknown task {context.task!r}: this executor runs {list(tasks)}")
+    try:
+        task = task_for(context.task, context.task_params)
+    except ValueError as exc:
+        raise ContractError(str(exc)) from exc
+    check_matches_task(task, context)
+    return request, context, task
 
 
 def result_to_msg(

@@ -37,7 +37,6 @@ Wiring to a real robot, the parameters and a checklist: docs/hardware.md.
 from __future__ import annotations
 
 import faulthandler
-import json
 import math
 import os
 import queue
@@ -58,14 +57,14 @@ from std_msgs.msg import Empty, String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from pi2_msgs.msg import ExecutorStatus, RolloutRequest, RolloutResult
-from pi2_ros.contract import CONTRACT_VERSION, ContractError, refused_result, request_from_msg, result_to_msg
+from pi2_ros.contract import CONTRACT_VERSION, ContractError, accept_request, refused_result, result_to_msg
 from pi2_ros.core.dmp import DMP, DMPConfig, DMPTrajectory
 from pi2_ros.core.task import RolloutResult as CoreResult
 from pi2_ros.core.task import Task
 from pi2_ros.node_main import run_node
 from pi2_ros.parameters import Param, ParameterError, declare_all
 from pi2_ros.topics import REQUESTS, RESULTS, STATUS, STATUS_QOS, WORK_QOS
-from pi2_sim.tasks import TASKS, make_task
+from pi2_sim.tasks import TASKS, TaskCache
 
 __all__ = [
     "PARAMS",
@@ -358,7 +357,7 @@ class HardwareExecutorNode(Node):
         self._jobs: queue.Queue[_Job] = queue.Queue()
         self._busy = False
         self._done = 0
-        self._cache: dict[tuple[str, str], Task] = {}
+        self._task_for = TaskCache()
         self._seen = {"states": None, "controller": None}
         self._stopping = False
 
@@ -474,14 +473,7 @@ class HardwareExecutorNode(Node):
         if m.executor_id and m.executor_id != self.executor_id:
             return
         try:
-            request, context = request_from_msg(m)
-            if context.task not in self.tasks:
-                raise ContractError(f"unknown task {context.task!r}: this executor runs {self.tasks}")
-            try:
-                task = self._task(context.task, context.task_params)
-            except ValueError as exc:
-                raise ContractError(str(exc)) from exc
-            _check_matches(task, context)
+            request, context, task = accept_request(m, self.tasks, self._task_for)
             if context.dmp.config.n_dofs != len(self.joints):
                 raise ContractError(f"the DMP has {context.dmp.config.n_dofs} DOFs but this executor drives "
                                     f"{len(self.joints)} joints {self.joints}")
@@ -489,12 +481,6 @@ class HardwareExecutorNode(Node):
             self._refuse(m, str(exc))
             return
         self._jobs.put(_Job(m, request, context, task, time.perf_counter()))
-
-    def _task(self, name: str, params: dict) -> Task:
-        key = (name, json.dumps(params, sort_keys=True))
-        if key not in self._cache:
-            self._cache[key] = make_task(name, params)
-        return self._cache[key]
 
     def _refuse(self, m: RolloutRequest, reason: str) -> None:
         self.get_logger().warning(f"refused roll-out {m.update}/{m.rollout} of run {m.run_id!r}: {reason}")
@@ -848,27 +834,6 @@ class HardwareExecutorNode(Node):
             self.abort("executor shutting down")
         self._stop.set()
         self._worker.join(timeout=5.0)
-
-
-def _resolved(cfg: DMPConfig) -> dict[str, float]:
-    return {"n_dofs": cfg.n_dofs, "n_bases": cfg.n_bases, "duration": float(cfg.duration),
-            "dt": float(cfg.dt),
-            "alpha_z": float(cfg.alpha_z), "beta_z": cfg.beta, "alpha_x": cfg.alpha_phase,
-            "tau": cfg.time_constant, "amplitude_scaling": bool(cfg.amplitude_scaling)}
-
-
-def _check_matches(task: Task, context) -> None:
-    """The request's DMP must be the task's, or its costs would mean nothing (as pi2_sim.executor_node)."""
-    mine, theirs = task.dmp(), context.dmp
-    # Compare resolved values: the task's config may leave beta_z/alpha_x/tau at None (defaults), the
-    # config rebuilt from a message carries them explicitly, so DMPConfig == would refuse every request.
-    if _resolved(mine.config) != _resolved(theirs.config):
-        raise ContractError(
-            f"request's DMP {_resolved(theirs.config)} differs from task's {_resolved(mine.config)}")
-    for name, a, b in (("start", task.start, context.start), ("goal", task.goal, context.goal),
-                       ("fit_amplitude", mine.fit_amplitude, theirs.fit_amplitude)):
-        if not np.array_equal(np.asarray(a, float), np.asarray(b, float), equal_nan=True):
-            raise ContractError(f"request's DMP {name} differs from the task's")
 
 
 DESCRIPTION = (

@@ -8,12 +8,13 @@ Constructors are imported lazily: the arm never pays for pybullet.
 from __future__ import annotations
 
 import importlib
+import json
 from collections.abc import Mapping
 from typing import Any
 
 from pi2_ros.core.task import Task
 
-__all__ = ["TASKS", "make_task"]
+__all__ = ["TASKS", "TaskCache", "make_task"]
 
 #: name -> (module, class); parameters are the class's keyword arguments.
 TASKS: dict[str, tuple[str, str]] = {
@@ -36,3 +37,17 @@ def make_task(name: str, params: Mapping[str, Any] | None = None) -> Task:
         return factory(**dict(params or {}))
     except TypeError as exc:
         raise ValueError(f"task {name!r}: bad parameters {dict(params or {})}: {exc}") from exc
+
+
+class TaskCache:
+    """Tasks by (name, parameters), built once: an executor serves many requests for the same task (the dog's
+    pybullet scene is loaded once, not per roll-out). Call it like :func:`make_task`."""
+
+    def __init__(self) -> None:
+        self._tasks: dict[tuple[str, str], Task] = {}
+
+    def __call__(self, name: str, params: Mapping[str, Any] | None = None) -> Task:
+        key = (name, json.dumps(dict(params or {}), sort_keys=True))
+        if key not in self._tasks:
+            self._tasks[key] = make_task(name, params)
+        return self._tasks[key]
