@@ -14,6 +14,7 @@ NODES = {
     "pi2_ros": {
         "learner": "pi2_ros.learner_node:main",
         "hardware_executor": "pi2_ros.hardware_executor:main",
+        "fake_robot": "pi2_ros.fake_robot:main",
     },
     "pi2_sim": {
         "arm_sim": "pi2_sim.executor_node:main_arm",

@@ -14,6 +14,7 @@ from pi2_ros.processes import ros2_run_path
 TARGETS = [
     ("pi2_ros", "learner"),
     ("pi2_ros", "hardware_executor"),
+    ("pi2_ros", "fake_robot"),
     ("pi2_sim", "arm_sim"),
     ("pi2_sim", "dog_sim"),
 ]
