@@ -32,7 +32,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--updates", type=int, help="parameter updates (default: the task's params file)")
     parser.add_argument("--seed", type=int, help="random seed of the run")
     parser.add_argument("--algo", help="updater name (default pi2)")
-    parser.add_argument("--sigma", type=float, help="exploration noise std")
+    parser.add_argument("--sigma", type=float,
+                        help="exploration noise std (default: the params file's; with --dofs, the via-point"
+                             " arm's recommended value for that many links)")
     parser.add_argument("--run-id", help="name of the run (default: a fresh id)")
     parser.add_argument("--params-file", type=Path, help="learner parameters YAML (default: the task's)")
     parser.add_argument("--bag", type=Path, help="record the run to this rosbag2 folder")
@@ -56,6 +58,10 @@ def learner_parameters(args: argparse.Namespace) -> dict[str, Any]:
         if args.task != "viapoint":
             raise SystemExit("pi2 train: --dofs applies to the via-point task only")
         task_params["n_dofs"] = args.dofs
+        if args.sigma is None:  # the params file's noise is for its own DOF count
+            from pi2_sim.viapoint import recommended_sigma
+
+            params["sigma"] = [recommended_sigma(args.dofs)]
     params["task_params"] = json.dumps(task_params, sort_keys=True)
     if args.sigma is not None:
         params["sigma"] = [float(args.sigma)]

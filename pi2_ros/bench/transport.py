@@ -71,6 +71,20 @@ def echo_main() -> None:
         rclpy.try_shutdown()
 
 
+def case_parameters(case: tuple[str, dict], updates: int) -> dict[str, Any]:
+    """The learner parameters ``pi2 train`` would use for this case (the task's params file, the DOF
+    count's recommended noise), with ``updates`` updates: the same run in-process and over ROS."""
+    from pi2_ros.train import add_arguments as train_arguments
+    from pi2_ros.train import learner_parameters
+
+    parser = argparse.ArgumentParser()
+    train_arguments(parser)
+    argv = ["--task", case[0], "--updates", str(updates)]
+    if "n_dofs" in case[1]:
+        argv += ["--dofs", str(case[1]["n_dofs"])]
+    return learner_parameters(parser.parse_args(argv))
+
+
 def _requests(case: tuple[str, dict], k: int) -> tuple[list[Any], int]:
     """K request messages as the learner would send them for this task, and N."""
     from pi2_ros.contract import RequestContext, request_to_msg
@@ -79,7 +93,7 @@ def _requests(case: tuple[str, dict], k: int) -> tuple[list[Any], int]:
     from pi2_sim.tasks import make_task
 
     task = make_task(case[0], case[1])
-    params = {**default_parameters(), "task": case[0], "task_params": json.dumps(case[1])}
+    params = {**default_parameters(), **case_parameters(case, 1)}
     learner = build_learner(run_config_from_parameters(params), task, executor=None)  # type: ignore[arg-type]
     eps = learner.exploration.sample(learner.rng, k, 0)
     ctx = RequestContext(task=case[0], task_params=case[1], dmp=task.dmp(), start=task.start, goal=task.goal)
@@ -162,13 +176,7 @@ def in_process(case: tuple[str, dict], updates: int, workers: int) -> float:
     from pi2_ros.run_config import build_learner
     from pi2_sim.tasks import make_task
 
-    params = {
-        **default_parameters(),
-        "task": case[0],
-        "task_params": json.dumps(case[1]),
-        "n_updates": updates,
-    }
-    config = run_config_from_parameters(params)
+    config = run_config_from_parameters({**default_parameters(), **case_parameters(case, updates)})
     task = make_task(case[0], case[1])
     executor = (
         SerialExecutor(task)
@@ -200,9 +208,7 @@ def over_ros(case: tuple[str, dict], updates: int, executors: int, log_dir: Path
 
     package, exe = EXECUTORS[case[0]]
     params = {
-        "task": case[0],
-        "task_params": json.dumps(case[1]),
-        "n_updates": updates,
+        **case_parameters(case, updates),
         "min_executors": executors,
         "run_id": f"bench-{case[0]}-{executors}",
     }
