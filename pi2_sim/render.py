@@ -125,6 +125,8 @@ def _strip_figure(rows, labels, times, path: str | Path) -> Path:
             across = "beyond the gap, fallen over"
         elif not meas.get("upright", 1.0):
             across = "fallen over"
+        elif meas.get("hind_x", 0.0) > D.FAR_EDGE_X:
+            across = "all feet across, rear legs over the edge"
         elif D.NEAR_EDGE_X < meas.get("hind_x", 0.0) < D.FAR_EDGE_X:
             across = "hind feet caught on the far wall"
         else:
