@@ -254,3 +254,12 @@ def test_bench_run_writes_the_summary_json(tmp_path):
     assert data["runs"] == 1 and len(data["curves"]) == 1 and len(data["curves"][0]) == 2
     assert data["realtime"]["realtime_factor"] > 0
     assert data["per_run"][0]["trials_to_80pct_of_best"] in (None, 10)
+
+
+def test_landing_is_robust_to_small_node_changes(task):
+    # docs/dog.md: every node parameter moved alone by +-0.02 rad (times +-4 ms) keeps the straddle
+    res = demo.node_sensitivity(task.sim, delta=0.02)
+    assert len(res) == 2 * len(demo.DEMO_NODES.__dataclass_fields__)
+    for r in res:
+        assert r["hind_x"] < D.NEAR_EDGE_X, r
+        assert 0.45 < r["nose_x"] < 0.62, r
