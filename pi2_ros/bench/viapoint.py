@@ -132,7 +132,8 @@ def rollouts_to_reach(curve_rollouts: list[int] | np.ndarray, curve: np.ndarray,
     over seeds; ``curve_rollouts[i]`` counts the exploration roll-outs before curve point i (evaluations not
     counted).
     """
-    hit = np.flatnonzero(np.asarray(curve, dtype=float) <= target)
+    # Relative 1e-12: a curve's own final value must count as reached despite summation-order rounding.
+    hit = np.flatnonzero(np.asarray(curve, dtype=float) <= target + 1e-12 * abs(target))
     return None if hit.size == 0 else int(np.asarray(curve_rollouts)[hit[0]])
 
 
