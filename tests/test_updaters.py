@@ -183,3 +183,32 @@ def test_rollouts_to_reach_and_recommended_sigma():
     assert rollouts_to_reach([0, 10], np.array([9.0, 5.0]), 1.0) is None
     assert recommended_sigma(2) == 20.0 and recommended_sigma(50) == 10.0
     assert 10.0 < recommended_sigma(20) < 15.0
+
+
+def test_bench_all_writes_one_entry_per_updater_and_dof_count(tmp_path, capsys):
+    from pi2_ros.bench import viapoint
+
+    path = tmp_path / "all.json"
+    argv = ["--algo", "all", "--dofs", "2", "3", "--seeds", "1", "--updates", "3", "--quiet", "--json", str(path)]
+    assert viapoint.main(argv) == 0
+    results = json.loads(path.read_text())["results"]
+    assert sorted((r["algo"], r["dofs"]) for r in results) == sorted((a, d) for a in ALL for d in (2, 3))
+    for r in results:
+        assert r["rollouts"] == 20  # 10 + 2 x 5 for PI2 and PI2-CMA, 2 x 10 for updaters without reuse
+        assert set(r["rollouts_to_final_of"]) == set(ALL)
+        assert r["rollouts_to_final_of"][r["algo"]] is not None  # its own final cost is reached
+    assert "Roll-outs (mean curve)" in capsys.readouterr().out
+
+
+def test_sweep_reports_the_best_value(tmp_path, capsys):
+    from pi2_ros.bench import sweep
+
+    path = tmp_path / "sweep.json"
+    argv = ["--algo", "reinforce", "--dofs", "2", "--seeds", "1", "--updates", "3", "--quiet"]
+    argv += ["--param", "learning_rate", "--values", "0.01", "3", "--json", str(path)]
+    assert sweep.main(argv) == 0
+    data = json.loads(path.read_text())
+    assert [r["value"] for r in data["rows"]] == [0.01, 3]
+    best = min(data["rows"], key=lambda r: r["final_cost_mean"])
+    assert data["best"] == [{"algo": "reinforce", "dofs": 2, "value": best["value"]}]
+    assert "best reinforce 2 DOF" in capsys.readouterr().out
