@@ -189,7 +189,8 @@ def test_bench_all_writes_one_entry_per_updater_and_dof_count(tmp_path, capsys):
     from pi2_ros.bench import viapoint
 
     path = tmp_path / "all.json"
-    argv = ["--algo", "all", "--dofs", "2", "3", "--seeds", "1", "--updates", "3", "--quiet", "--json", str(path)]
+    argv = ["--algo", "all", "--dofs", "2", "3", "--seeds", "1", "--updates", "3", "--quiet"]
+    argv += ["--json", str(path)]
     assert viapoint.main(argv) == 0
     results = json.loads(path.read_text())["results"]
     assert sorted((r["algo"], r["dofs"]) for r in results) == sorted((a, d) for a in ALL for d in (2, 3))
