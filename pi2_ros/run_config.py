@@ -20,7 +20,7 @@ from pi2_ros.core.learner import Callback, Learner, LearnerConfig, LearnerState
 from pi2_ros.core.task import Executor, Task
 from pi2_ros.core.updaters import make_updater
 
-__all__ = ["RunConfig", "build_learner"]
+__all__ = ["RunConfig", "build_learner", "recommended_algorithm"]
 
 
 @dataclass
@@ -90,3 +90,38 @@ def build_learner(
         callbacks=callbacks,
         state=state,
     )
+
+
+def recommended_algorithm(
+    algo: str, n_dofs: int, n_steps: int, sigma: float | list[float], n_reuse: int = 5, n_rollouts: int = 10
+) -> tuple[dict[str, Any], int]:
+    """An updater's tuned keyword parameters and the roll-out reuse it should run with (docs/updaters.md).
+
+    PI2: none (c = 10); REINFORCE / GPOMDP / eNAC: the learning rate tuned per DOF count on the via-point arm
+    (interpolated for other counts); PI2-CMA / PI^BB: their tuned settings, sigma0 = factor x ``sigma`` and
+    ``n_steps``; CMA-ES: sigma0 = factor x ``sigma`` and ``n_steps``. Updaters that do not accept reused
+    roll-outs (``Updater.accepts_reuse``) get n_reuse = 0; the others keep ``n_reuse`` unless tuned.
+    """
+    from pi2_ros.core.updaters import UPDATERS
+
+    if algo not in UPDATERS:
+        raise ValueError(f"unknown updater {algo!r}; registered: {', '.join(sorted(UPDATERS))}")
+    reuse = n_reuse if getattr(UPDATERS[algo], "accepts_reuse", True) else 0
+    scaled = (lambda f: f * sigma) if not isinstance(sigma, list) else (lambda f: [f * s for s in sigma])
+    params: dict[str, Any] = {}
+    if algo in ("reinforce", "gpomdp", "enac"):
+        from pi2_ros.core.gradient import tuned_learning_rate
+
+        params = {"learning_rate": tuned_learning_rate(algo, n_dofs)}
+    elif algo in ("pi2_cma", "pibb"):
+        from pi2_ros.core.pi2_cma import TUNED_SETTINGS
+
+        tuned = dict(TUNED_SETTINGS[algo])
+        factor = tuned.pop("sigma_factor")
+        reuse = min(tuned.pop("n_reuse"), n_rollouts - 1)
+        params = {**tuned, "sigma": scaled(factor), "n_steps": n_steps}
+    elif algo == "cmaes":
+        from pi2_ros.core.cmaes import TUNED_SIGMA_FACTOR
+
+        params = {"sigma": scaled(TUNED_SIGMA_FACTOR), "n_steps": n_steps}
+    return params, reuse

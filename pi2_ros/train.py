@@ -70,10 +70,29 @@ def learner_parameters(args: argparse.Namespace) -> dict[str, Any]:
         value = getattr(args, flag)
         if value is not None:
             params[name] = value
+    if args.algo is not None and args.algo != "pi2":
+        params.update(_algorithm_parameters(args.algo, params))
     params["min_executors"] = max(1, args.executors)
     if args.bag is not None:
         params["bag"] = str(args.bag)
     return params
+
+
+def _algorithm_parameters(algo: str, params: dict[str, Any]) -> dict[str, Any]:
+    """An alternative updater's tuned settings and reuse for this task (``recommended_algorithm``)."""
+    from pi2_ros.run_config import recommended_algorithm
+    from pi2_sim.tasks import make_task
+
+    cfg = make_task(params["task"], json.loads(params["task_params"])).dmp_config
+    sigma = [float(s) for s in params.get("sigma", [1.0])]
+    try:
+        settings, reuse = recommended_algorithm(
+            algo, cfg.n_dofs, cfg.n_steps, sigma[0] if len(sigma) == 1 else sigma,
+            int(params.get("n_reuse", 5)), int(params.get("n_rollouts", 10)),
+        )
+    except ValueError as exc:
+        raise SystemExit(f"pi2 train: --algo: {exc}") from exc
+    return {"algorithm_params": json.dumps(settings), "n_reuse": reuse}
 
 
 def run(args: argparse.Namespace) -> int:

@@ -213,3 +213,18 @@ def test_sweep_reports_the_best_value(tmp_path, capsys):
     best = min(data["rows"], key=lambda r: r["final_cost_mean"])
     assert data["best"] == [{"algo": "reinforce", "dofs": 2, "value": best["value"]}]
     assert "best reinforce 2 DOF" in capsys.readouterr().out
+
+
+def test_cmaes_takes_one_sigma_per_dof_as_per_coordinate_scales():
+    import numpy as np
+
+    from pi2_ros.core.updaters import make_updater
+
+    updater = make_updater("cmaes", sigma=[1.0, 10.0], n_steps=4)
+    theta = np.zeros((2, 3))
+    eps = updater.propose(theta, np.random.default_rng(0), 400, 0)
+    assert eps.shape == (400, 4, 2, 3)
+    spread = eps[:, 0].std(axis=(0, 2))
+    assert 7 < spread[1] / spread[0] < 13, spread
+    with pytest.raises(ValueError, match="sigma"):
+        make_updater("cmaes", sigma=[1.0, -1.0])

@@ -174,28 +174,13 @@ def algorithm_settings(
     overrides any keyword.  n_reuse is ``--reuse`` for updaters that accept reuse (PI^BB / PI2-CMA: their
     tuned reuse), else 0.
     """
-    from pi2_ros.core.updaters import UPDATERS
+    from pi2_ros.run_config import recommended_algorithm
 
-    cls = UPDATERS[algo]
-    params: dict[str, Any] = {}
-    reuse = args.reuse if getattr(cls, "accepts_reuse", True) else 0
+    params, reuse = recommended_algorithm(algo, n_dofs, n_steps, sigma, args.reuse, args.rollouts)
     if algo == "pi2":
         params = {"c": args.c}
-    elif algo in GRADIENT_ALGOS:
-        from pi2_ros.core.gradient import tuned_learning_rate
-
-        params = {"learning_rate": args.lr if args.lr is not None else tuned_learning_rate(algo, n_dofs)}
-    elif algo in ("pi2_cma", "pibb"):
-        from pi2_ros.core.pi2_cma import TUNED_SETTINGS
-
-        tuned = dict(TUNED_SETTINGS[algo])
-        factor = tuned.pop("sigma_factor")
-        reuse = min(tuned.pop("n_reuse"), args.rollouts - 1)
-        params = {**tuned, "sigma": factor * sigma, "n_steps": n_steps}
-    elif algo == "cmaes":
-        from pi2_ros.core.cmaes import TUNED_SIGMA_FACTOR
-
-        params = {"sigma": TUNED_SIGMA_FACTOR * sigma, "n_steps": n_steps}
+    elif algo in GRADIENT_ALGOS and args.lr is not None:
+        params["learning_rate"] = args.lr
     params.update(_parse_set(args.set))
     if "sigma_factor" in params:  # --set sigma_factor=F scales sigma0 of the covariance-adapting updaters
         params["sigma"] = params.pop("sigma_factor") * sigma

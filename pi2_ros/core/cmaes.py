@@ -64,7 +64,9 @@ class CMAES(Updater):
     """CMA-ES from ``cma`` on theta (module docstring).
 
     Args:
-        sigma: initial step size sigma0 [theta units]; None = RMS of the first batch's noise.
+        sigma: initial step size sigma0 [theta units], one value or one per DOF (then cma's per-coordinate
+            ``CMA_stds`` carry the ratios, e.g. the dog's hips explore less); None = RMS of the first batch's
+            noise.
         n_steps: samples per roll-out N; None = learnt from the first (bootstrap) batch.
         options: extra ``cma.CMAOptions`` (e.g. {"CMA_diagonal": True}); popsize, randn, seed and verbosity
             are set by the adapter.
@@ -74,15 +76,17 @@ class CMAES(Updater):
 
     def __init__(
         self,
-        sigma: float | None = None,
+        sigma: float | list[float] | None = None,
         n_steps: int | None = None,
         options: dict[str, Any] | None = None,
     ) -> None:
-        if sigma is not None and not (np.isfinite(sigma) and sigma > 0):
+        per_dof = None if sigma is None else np.atleast_1d(np.asarray(sigma, dtype=float))
+        if per_dof is not None and not (np.all(np.isfinite(per_dof)) and np.all(per_dof > 0)):
             raise ValueError(f"CMAES: sigma must be finite and > 0, got {sigma}")
         if n_steps is not None and n_steps < 1:
             raise ValueError(f"CMAES: n_steps must be >= 1, got {n_steps}")
-        self.sigma = None if sigma is None else float(sigma)
+        self.sigma = None if per_dof is None else float(per_dof.max())
+        self._dof_scale = None if per_dof is None or per_dof.size == 1 else per_dof / per_dof.max()
         self.n_steps = None if n_steps is None else int(n_steps)
         self.options = dict(options or {})
         self.es: Any = None
@@ -102,6 +106,10 @@ class CMAES(Updater):
             "verb_disp": 0,
         }
         assert self.sigma is not None
+        if self._dof_scale is not None:
+            if self._dof_scale.size != theta.shape[0]:
+                raise ValueError(f"CMAES: {self._dof_scale.size} sigmas for {theta.shape[0]} DOFs")
+            opts["CMA_stds"] = np.repeat(self._dof_scale, theta.shape[1]).tolist()
         self.es = cma.CMAEvolutionStrategy(np.asarray(theta, dtype=float).ravel(), self.sigma, opts)
 
     def propose(
