@@ -86,8 +86,16 @@ def run_one(args: argparse.Namespace, seed: int, executor: Any, task: Any) -> di
     """One learning run; returns its curve and landing measurements."""
     from pi2_ros.core.learner import Callback, Learner, LearnerConfig
     from pi2_ros.core.updaters import make_updater
+    from pi2_ros.run_config import recommended_algorithm
 
-    n_updates = 1 + max(0, (args.trials - args.rollouts) // (args.rollouts - args.reuse))
+    if args.algo == "pi2":
+        algo_params, reuse = {"c": args.c}, args.reuse
+    else:  # the updater's tuned settings (docs/updaters.md), from the dog's own noise
+        sigma = np.tile([args.hip_sigma, args.sigma, args.sigma], 4).tolist()
+        algo_params, reuse = recommended_algorithm(
+            args.algo, task.dmp_config.n_dofs, task.dmp_config.n_steps, sigma, args.reuse, args.rollouts
+        )
+    n_updates = 1 + max(0, (args.trials - args.rollouts) // (args.rollouts - reuse))
     evals: list[dict[str, float]] = []
 
     class Record(Callback):
@@ -96,14 +104,14 @@ def run_one(args: argparse.Namespace, seed: int, executor: Any, task: Any) -> di
                 if req.evaluation:
                     evals.append(dict(res.measurements))
 
-    updater = make_updater(args.algo, c=args.c) if args.algo == "pi2" else make_updater(args.algo)
+    updater = make_updater(args.algo, **algo_params)
     learner = Learner(
         task,
         executor,
         updater,
         _exploration(args, task),
         LearnerConfig(
-            n_updates=n_updates, n_rollouts=args.rollouts, n_reuse=args.reuse, run_id=f"dog-{seed}"
+            n_updates=n_updates, n_rollouts=args.rollouts, n_reuse=reuse, run_id=f"dog-{seed}"
         ),
         rng=seed,
         callbacks=[Record()],

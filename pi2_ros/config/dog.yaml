@@ -12,9 +12,9 @@ pi2_learner:
     n_reuse: 5
     exploration: most_active
     # noise std per DOF, legs FR, FL, RR, RL x (hip, upper, lower): hips explore less
-    sigma: [100.0, 400.0, 400.0, 100.0, 400.0, 400.0, 100.0, 400.0, 400.0, 100.0, 400.0, 400.0]
+    sigma: [100.0, 1000.0, 1000.0, 100.0, 1000.0, 1000.0, 100.0, 1000.0, 1000.0, 100.0, 1000.0, 1000.0]
     schedule: exponential
-    decay: 0.95
+    decay: 0.85
     floor: 0.0
     min_executors: 1
     rollout_timeout: 30.0
