@@ -172,6 +172,7 @@ def in_process(case: tuple[str, dict], updates: int, workers: int) -> float:
     import functools
 
     from pi2_ros.core.executors import PoolExecutor, SerialExecutor
+    from pi2_ros.core.learner import Callback
     from pi2_ros.learner_node import default_parameters, run_config_from_parameters
     from pi2_ros.run_config import build_learner
     from pi2_sim.tasks import make_task
@@ -185,10 +186,16 @@ def in_process(case: tuple[str, dict], updates: int, workers: int) -> float:
     )
     try:
         learner = build_learner(config, task, executor)
-        learner.evaluate()  # warm-up (pybullet scene creation) outside the timing, as over ROS
-        t0 = time.perf_counter()
+        stamps: list[float] = []
+
+        class Stamp(Callback):
+            def on_update(self, learner: Any, info: Any) -> None:
+                stamps.append(time.perf_counter())
+
+        learner.callbacks.append(Stamp())
         learner.learn()
-        return (time.perf_counter() - t0) / updates
+        # From the end of the first update to the end of the last: no scene loading, no first batch of 10.
+        return (stamps[-1] - stamps[0]) / (updates - 1)
     finally:
         close = getattr(executor, "close", None)
         if close:
@@ -246,7 +253,9 @@ def over_ros(case: tuple[str, dict], updates: int, executors: int, log_dir: Path
         if len(updates_seen) < updates:
             raise RuntimeError(f"saw {len(updates_seen)} of {updates} policy updates")
         # wall_time runs from the learner's start of training (initial evaluation included).
-        return updates_seen[-1].wall_time / updates
+        # As in-process: from the end of the first update to the end of the last (the executors' first
+        # request loads their scene; the first update runs 10 roll-outs).
+        return (updates_seen[-1].wall_time - updates_seen[0].wall_time) / (updates - 1)
     finally:
         for p in procs:
             p.stop()
