@@ -155,7 +155,9 @@ class RosExecutorPool:
 
     # --- batches ------------------------------------------------------------------------------------
 
-    def _send(self, index: int, pending: _Pending) -> None:
+    def _send(self, index: int, pending: _Pending, sent: list[tuple[Any, bytes]] | None = None) -> None:
+        """Publish ``pending``'s request to the least busy live executor; record it now, or, with ``sent``,
+        append it there for the caller to record once the whole batch is out."""
         deadline = time.monotonic() + self.executor_wait
         while True:
             live = self.live()
@@ -178,7 +180,9 @@ class RosExecutorPool:
         m = request_to_msg(pending.request, ctx)
         raw = serialize_message(m)
         self._pub.publish(raw)
-        if self.on_message is not None:
+        if sent is not None:
+            sent.append((m, raw))
+        elif self.on_message is not None:
             self.on_message("request", m, raw)
 
     def _retry(self, index: int, pending: _Pending, reason: str) -> None:
@@ -202,8 +206,13 @@ class RosExecutorPool:
         n_steps = self.context.dmp.config.n_steps
         pending = {i: _Pending(r) for i, r in enumerate(requests)}
         results: list[CoreResult | None] = [None] * len(requests)
+        sent: list[tuple[Any, bytes]] = []
         for i in sorted(pending):
-            self._send(i, pending[i])
+            self._send(i, pending[i], sent)
+        # Recorded after the whole batch is out, so that recording never holds back an executor's work.
+        if self.on_message is not None:
+            for m, raw in sent:
+                self.on_message("request", m, raw)
         while pending:
             self._spin(0.01)
             inbox, self._inbox[:] = list(self._inbox), []
