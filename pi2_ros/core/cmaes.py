@@ -32,7 +32,6 @@ import numpy as np
 
 # Module import (not names): gradient, this module and updaters import each other during registration.
 from pi2_ros.core import gradient as _gradient
-from pi2_ros.core.pi2 import pi2_update
 from pi2_ros.core.updaters import RolloutBatch, Updater, UpdateResult, register_updater
 
 __all__ = ["CMAES", "TUNED_SIGMA_FACTOR"]
@@ -137,15 +136,7 @@ class CMAES(Updater):
         theta = np.asarray(batch.theta, dtype=float)
         if self.es is None or self._asked is None:
             # Bootstrap: the batch is the learner's noise, not cma's solutions.
-            res = pi2_update(
-                theta,
-                batch.eps,
-                batch.state_costs,
-                batch.terminal_costs,
-                batch.basis,
-                batch.activations,
-                batch.control_weights,
-            )
+            res = batch.pi2()
             return UpdateResult(theta=theta + res.delta_theta, info={"bootstrap": True})
         new = np.ones(len(batch.eps), dtype=bool) if batch.reused is None else ~np.asarray(batch.reused)
         x_batch = (theta[None] + np.asarray(batch.eps, dtype=float)[new, 0]).reshape(int(new.sum()), -1)

@@ -41,7 +41,6 @@ import numpy as np
 
 # Module import (not names): gradient, this module and updaters import each other during registration.
 from pi2_ros.core import gradient as _gradient
-from pi2_ros.core.pi2 import pi2_update
 from pi2_ros.core.updaters import RolloutBatch, Updater, UpdateResult, register_updater
 
 __all__ = ["PI2CMA", "PIBB", "TUNED_SETTINGS", "CovarianceAdaptation", "clip_covariance", "sample_episodic"]
@@ -178,16 +177,7 @@ class CovarianceAdaptation(Updater):
         self.sigma0 = None if s0 is None else np.asarray(s0, dtype=float)
 
     def _pi2(self, batch: RolloutBatch) -> tuple[np.ndarray, np.ndarray]:
-        res = pi2_update(
-            batch.theta,
-            batch.eps,
-            batch.state_costs,
-            batch.terminal_costs,
-            batch.basis,
-            batch.activations,
-            batch.control_weights,
-            c=self.c,
-        )
+        res = batch.pi2(c=self.c)
         return np.asarray(batch.theta, dtype=float) + res.delta_theta, res.probabilities
 
 

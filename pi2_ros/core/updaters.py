@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from pi2_ros.core.pi2 import pi2_update
+from pi2_ros.core.pi2 import PI2Result, pi2_update
 
 __all__ = [
     "PI2",
@@ -57,6 +57,13 @@ class RolloutBatch:
     control_weights: np.ndarray
     update: int = 0
     reused: np.ndarray | None = None
+
+    def pi2(self, c: float = 10.0, time_weighting: bool = True) -> PI2Result:
+        """The PI2 update of Table I on this batch (:func:`pi2_ros.core.pi2.pi2_update`)."""
+        return pi2_update(
+            self.theta, self.eps, self.state_costs, self.terminal_costs, self.basis, self.activations,
+            self.control_weights, c=c, time_weighting=time_weighting,
+        )
 
 
 @dataclass
@@ -136,17 +143,7 @@ class PI2(Updater):
         self.time_weighting = bool(time_weighting)
 
     def update(self, batch: RolloutBatch) -> UpdateResult:
-        res = pi2_update(
-            batch.theta,
-            batch.eps,
-            batch.state_costs,
-            batch.terminal_costs,
-            batch.basis,
-            batch.activations,
-            batch.control_weights,
-            c=self.c,
-            time_weighting=self.time_weighting,
-        )
+        res = batch.pi2(c=self.c, time_weighting=self.time_weighting)
         return UpdateResult(
             theta=np.asarray(batch.theta, dtype=float) + res.delta_theta,
             info={"probabilities": res.probabilities, "cost_to_go": res.cost_to_go},
