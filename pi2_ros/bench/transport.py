@@ -43,32 +43,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def echo_main() -> None:
+def echo_main() -> int:
     """The floor's far end: answers every RolloutRequest with a RolloutResult of ``argv[1]`` state costs."""
     import rclpy
-    from rclpy.executors import ExternalShutdownException
 
     from pi2_msgs.msg import RolloutRequest, RolloutResult
     from pi2_ros.contract import CONTRACT_VERSION, _f64
+    from pi2_ros.node_main import run_node
     from pi2_ros.topics import WORK_QOS
 
-    rclpy.init()
-    node = rclpy.create_node("pi2_bench_echo")
-    reply = RolloutResult(contract_version=CONTRACT_VERSION, state_costs=_f64(np.ones(int(sys.argv[1]))))
-    pub = node.create_publisher(RolloutResult, "/pi2_bench/results", WORK_QOS)
+    n_steps = int(sys.argv[1])
 
-    def on_request(m: RolloutRequest) -> None:
-        reply.update, reply.rollout = m.update, m.rollout
-        pub.publish(reply)
+    def make() -> Any:
+        node = rclpy.create_node("pi2_bench_echo")
+        reply = RolloutResult(contract_version=CONTRACT_VERSION, state_costs=_f64(np.ones(n_steps)))
+        pub = node.create_publisher(RolloutResult, "/pi2_bench/results", WORK_QOS)
 
-    node.create_subscription(RolloutRequest, "/pi2_bench/requests", on_request, WORK_QOS)
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+        def on_request(m: RolloutRequest) -> None:
+            reply.update, reply.rollout = m.update, m.rollout
+            pub.publish(reply)
+
+        node.create_subscription(RolloutRequest, "/pi2_bench/requests", on_request, WORK_QOS)
+        return node
+
+    return run_node(make, "pi2_bench_echo", "bare round-trip echo", [], argv=sys.argv[:1])
 
 
 def case_parameters(case: tuple[str, dict], updates: int) -> dict[str, Any]:

@@ -5,12 +5,11 @@ Run with the venv's python; prints "echo ready" once all publishers and subscrip
 
 import sys
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from pi2_msgs import msg
+from pi2_ros.node_main import run_node
 
 TYPES = ["DmpDefinition", "RolloutRequest", "RolloutResult", "ExecutorStatus", "PolicyUpdate", "RunInfo"]
 QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
@@ -26,17 +25,13 @@ class Echo(Node):
             self._keep.append(self.create_subscription(cls, f"/pi2_test/{name}", pub.publish, QOS))
 
 
-def main() -> None:
-    rclpy.init()
-    node = Echo()
-    print("echo ready", flush=True)
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+def main() -> int:
+    def make() -> Echo:
+        node = Echo()
+        print("echo ready", flush=True)
+        return node
+
+    return run_node(make, "echo", __doc__, [])
 
 
 if __name__ == "__main__":

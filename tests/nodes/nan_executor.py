@@ -5,12 +5,11 @@ import os
 import sys
 
 import numpy as np
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from pi2_msgs.msg import ExecutorStatus, RolloutRequest, RolloutResult
 from pi2_ros.contract import CONTRACT_VERSION
+from pi2_ros.node_main import run_node
 from pi2_ros.topics import REQUESTS, RESULTS, STATUS, STATUS_QOS, WORK_QOS
 
 
@@ -41,16 +40,8 @@ class NanExecutor(Node):
             state_costs=np.full(n, np.nan), terminal_cost=0.0))
 
 
-def main() -> None:
-    rclpy.init()
-    node = NanExecutor()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+def main() -> int:
+    return run_node(NanExecutor, "nan_executor", __doc__, [])
 
 
 if __name__ == "__main__":
