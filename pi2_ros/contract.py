@@ -125,8 +125,34 @@ def dmp_to_msg(dmp: DMP, start: np.ndarray, goal: np.ndarray) -> msg.DmpDefiniti
     )
 
 
+# Every request of a run carries the same DMP definition: executors rebuild it once, not per roll-out (the
+# DMP's bases cost more than the roll-out's own integration for a small arm). Entries are validated ones.
+_DMP_CACHE: dict[tuple[Any, ...], tuple[DMP, np.ndarray, np.ndarray]] = {}
+_DMP_CACHE_SIZE = 16
+
+
+def _dmp_key(m: msg.DmpDefinition) -> tuple[Any, ...]:
+    return (int(m.n_dofs), int(m.n_bases), float(m.duration), float(m.dt), float(m.alpha_z), float(m.beta_z),
+            float(m.alpha_x), float(m.tau), bool(m.amplitude_scaling),
+            *(np.asarray(getattr(m, k), dtype=float).tobytes() for k in ("start", "goal", "fit_amplitude")))
+
+
 def dmp_from_msg(m: msg.DmpDefinition) -> tuple[DMP, np.ndarray, np.ndarray]:
-    """Rebuild (dmp, start, goal) from a DmpDefinition, checking sizes and values."""
+    """Rebuild (dmp, start, goal) from a DmpDefinition, checking sizes and values.
+
+    Equal definitions give the same (read-only) objects: they are built and checked once per process.
+    """
+    key = _dmp_key(m)
+    found = _DMP_CACHE.get(key)
+    if found is None:
+        found = _dmp_from_msg(m)
+        if len(_DMP_CACHE) >= _DMP_CACHE_SIZE:
+            _DMP_CACHE.clear()
+        _DMP_CACHE[key] = found
+    return found
+
+
+def _dmp_from_msg(m: msg.DmpDefinition) -> tuple[DMP, np.ndarray, np.ndarray]:
     n_dofs, n_bases = int(m.n_dofs), int(m.n_bases)
     if n_dofs < 1 or n_bases < 1:
         raise ContractError(f"DmpDefinition: n_dofs ({n_dofs}) and n_bases ({n_bases}) must be >= 1")
@@ -151,7 +177,28 @@ def dmp_from_msg(m: msg.DmpDefinition) -> tuple[DMP, np.ndarray, np.ndarray]:
         dmp = DMP(config, fit_amplitude=arrays["fit_amplitude"])
     except ValueError as exc:
         raise ContractError(f"DmpDefinition: {exc}") from exc
+    for values in (arrays["start"], arrays["goal"], dmp.fit_amplitude):
+        values.setflags(write=False)  # shared by every request with this definition
     return dmp, arrays["start"], arrays["goal"]
+
+
+_dmp_msg_memo: list[Any] = []  # [dmp, start bytes, goal bytes, DmpDefinition] of the last request built
+
+
+def _dmp_msg(context: RequestContext) -> msg.DmpDefinition:
+    """The context's DmpDefinition; its arrays are converted once per run (every request carries the same
+    definition), each message gets its own copy (a caller may change one message without touching others)."""
+    start = np.asarray(context.start, dtype=float).tobytes()
+    goal = np.asarray(context.goal, dtype=float).tobytes()
+    memo = _dmp_msg_memo
+    if not memo or memo[0] is not context.dmp or memo[1] != start or memo[2] != goal:
+        memo[:] = [context.dmp, start, goal, dmp_to_msg(context.dmp, context.start, context.goal)]
+    m = memo[3]
+    return msg.DmpDefinition(
+        n_dofs=m.n_dofs, n_bases=m.n_bases, duration=m.duration, dt=m.dt, start=array.array("d", m.start),
+        goal=array.array("d", m.goal), fit_amplitude=array.array("d", m.fit_amplitude), alpha_z=m.alpha_z,
+        beta_z=m.beta_z, alpha_x=m.alpha_x, tau=m.tau, amplitude_scaling=m.amplitude_scaling,
+    )
 
 
 def request_to_msg(request: RolloutRequest, context: RequestContext) -> msg.RolloutRequest:
@@ -174,7 +221,7 @@ def request_to_msg(request: RolloutRequest, context: RequestContext) -> msg.Roll
         task_params=json.dumps(context.task_params, sort_keys=True),
         has_seed=request.seed is not None,
         seed=int(request.seed) if request.seed is not None else 0,
-        dmp=dmp_to_msg(context.dmp, context.start, context.goal),
+        dmp=_dmp_msg(context),
         theta=_f64(theta),
         noise_start_steps=_u32(starts),
         noise=_f64(values),
@@ -234,9 +281,24 @@ def request_from_msg(m: msg.RolloutRequest) -> tuple[RolloutRequest, RequestCont
     return request, context
 
 
+# (task, dmp) pairs checked already; the objects are kept so that their ids stay theirs.
+_MATCHED: dict[tuple[int, int, bytes, bytes], tuple[Task, DMP]] = {}
+
+
 def check_matches_task(task: Task, context: RequestContext) -> None:
     """The request's DMP must be the one the executor's task integrates and scores, or its costs would mean
     nothing. Resolved values are compared (a task's config may leave beta_z/alpha_x/tau to their defaults)."""
+    key = (id(task), id(context.dmp), np.asarray(context.start, dtype=float).tobytes(),
+           np.asarray(context.goal, dtype=float).tobytes())
+    if key in _MATCHED:
+        return
+    _check_matches_task(task, context)
+    if len(_MATCHED) >= _DMP_CACHE_SIZE:
+        _MATCHED.clear()
+    _MATCHED[key] = (task, context.dmp)
+
+
+def _check_matches_task(task: Task, context: RequestContext) -> None:
     a, b = dmp_to_msg(task.dmp(), task.start, task.goal), dmp_to_msg(context.dmp, context.start, context.goal)
     for name in ("n_dofs", "n_bases", "duration", "dt", "alpha_z", "beta_z", "alpha_x", "tau"):
         if getattr(a, name) != getattr(b, name):

@@ -9,6 +9,7 @@ recorded. The node exits when the run is over (0) or failed (1).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 import uuid
@@ -48,6 +49,8 @@ PARAMS = [
     Param("sigma", [1.0], "exploration noise std [theta units]: one value for every DOF, or one per DOF",
           low=0.0, high=1e12),
     Param("schedule", "exponential", "noise annealing", choices=("constant", "exponential", "linear")),
+    Param("coupling", "", "exploration coupling of DOFs: empty = independent; a name the task offers "
+          "(dog: mirror, the left legs explore as the right ones)"),
     Param("decay", 0.99, "per-update noise factor of the exponential schedule", low=0.0, high=1.0),
     Param("floor", 0.0, "lowest noise factor of the annealing schedule", low=0.0, high=1.0),
     Param("min_executors", 1, "executors to wait for before starting", low=1, high=10_000),
@@ -99,13 +102,30 @@ def run_config_from_parameters(p: dict[str, Any]) -> RunConfig:
         )
     except ValueError as exc:
         raise ParameterError(f"roll-out budget (n_rollouts, n_reuse, n_new, n_updates): {exc}") from exc
+    task_params = _json_object("task_params", p["task_params"])
+    exploration = ExplorationConfig(kind=p["exploration"], sigma=_sigma(p["sigma"]), schedule=p["schedule"],
+                                    decay=p["decay"], floor=p["floor"], n_updates=p["n_updates"])
+    if p["coupling"]:
+        exploration = _couple(exploration, p["task"], task_params, p["coupling"])
     return RunConfig(
-        task=p["task"], task_params=_json_object("task_params", p["task_params"]),
+        task=p["task"], task_params=task_params,
         algorithm=p["algorithm"], algorithm_params=_json_object("algorithm_params", p["algorithm_params"]),
-        exploration=ExplorationConfig(kind=p["exploration"], sigma=_sigma(p["sigma"]), schedule=p["schedule"],
-                                      decay=p["decay"], floor=p["floor"], n_updates=p["n_updates"]),
-        learner=learner, seed=p["seed"],
+        exploration=exploration, learner=learner, seed=p["seed"],
     )
+
+
+def _couple(exploration: ExplorationConfig, task_name: str, task_params: dict[str, Any],
+            name: str) -> ExplorationConfig:
+    """``exploration`` with the task's coupling ``name`` (the run configuration keeps the resolved lists)."""
+    try:
+        offered = make_task(task_name, task_params).exploration_couplings()
+    except ValueError as exc:
+        raise ParameterError(f"parameter 'task_params': {exc}") from exc
+    if name not in offered:
+        raise ParameterError(f"parameter 'coupling' = {name!r}: task {task_name!r} offers "
+                             f"{', '.join(sorted(offered)) or 'no couplings'}")
+    source, sign = offered[name]
+    return dataclasses.replace(exploration, coupled_to=list(source), coupling_sign=list(sign))
 
 
 _KIND_TOPICS = {"request": REQUESTS, "result": RESULTS, "update": UPDATES}

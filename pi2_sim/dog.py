@@ -49,6 +49,10 @@ MAX_TORQUE = (20.0, 55.0, 55.0)  # hip, thigh, calf: the URDF's effort limits
 LEGS = ("FR", "FL", "RR", "RL")
 JOINT_NAMES = tuple(f"{leg}_{j}_joint" for leg in LEGS for j in ("hip", "upper", "lower"))
 N_DOFS = 12
+# Left-right mirror of the legs: FL copies FR, RL copies RR; every joint axis is the same in the URDF, so the
+# mirrored hip abduction has the opposite sign (core ``CoupledExploration``, docs/dog.md).
+MIRROR_SOURCE = (0, 1, 2, 0, 1, 2, 6, 7, 8, 6, 7, 8)
+MIRROR_SIGN = (1.0, 1.0, 1.0, -1.0, 1.0, 1.0, 1.0, 1.0, 1.0, -1.0, 1.0, 1.0)
 STAND_Q = np.tile([0.0, 0.8, -1.6], 4)
 START_Z = 0.30
 
@@ -296,6 +300,10 @@ class DogTask(_task_base()):
         self._sim: DogSim | None = None
 
     # --- Task interface -----------------------------------------------------------------------------
+
+    def exploration_couplings(self) -> dict[str, tuple[list[int], list[float]]]:
+        """"mirror": the left legs explore as the right ones, mirrored (docs/dog.md)."""
+        return {"mirror": (list(MIRROR_SOURCE), list(MIRROR_SIGN))}
 
     def initial_theta(self) -> np.ndarray:
         return self._theta0.copy()

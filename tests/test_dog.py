@@ -210,7 +210,8 @@ def test_one_update_with_the_core_learner_and_reuse(task):
     from pi2_ros.core.learner import Learner, LearnerConfig
     from pi2_ros.core.updaters import make_updater
 
-    args = argparse.Namespace(noise="most_active", sigma=400.0, hip_sigma=100.0, decay=0.95, floor=0.0)
+    args = argparse.Namespace(noise="most_active", sigma=400.0, hip_sigma=100.0, decay=0.95, floor=0.0,
+                              mirror=True)
     learner = Learner(
         task,
         SerialExecutor(task),
@@ -222,6 +223,12 @@ def test_one_update_with_the_core_learner_and_reuse(task):
     curve = learner.learn()
     assert len(curve) == 3 and np.all(np.isfinite(curve))
     assert learner.curve_rollouts == [0, 4, 6]
+    # mirrored exploration: the left legs' theta stays the right legs' (hip abduction with opposite sign)
+    from pi2_sim.dog import MIRROR_SIGN, MIRROR_SOURCE
+
+    theta = learner.theta
+    assert not np.array_equal(theta, task.initial_theta())
+    assert np.array_equal(theta, theta[list(MIRROR_SOURCE)] * np.array(MIRROR_SIGN)[:, None])
     assert trials_to_fraction(np.array([10.0, 8.0, 3.0, 2.0]), np.array([0, 10, 15, 20]), 2.0) == 15
     assert trials_to_fraction(np.array([10.0, 12.0]), np.array([0, 10]), 10.0) is None
 

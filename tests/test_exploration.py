@@ -111,3 +111,26 @@ def test_expand_refuses_bad_input():
         expand_noise(np.array([0, 3, 2]), np.zeros((3, 1, 1)), 5)
     with pytest.raises(ValueError, match="values"):
         expand_noise(np.array([0, 2]), np.zeros((3, 1, 1)), 5)
+
+
+def test_coupled_dofs_get_the_sources_noise_with_its_sign():
+    psi = activations()
+    base = ExplorationConfig(sigma=[1.0, 2.0, 3.0], schedule="constant")
+    coupled = ExplorationConfig(sigma=[1.0, 2.0, 3.0], schedule="constant", coupled_to=[0, 1, 0],
+                                coupling_sign=[1.0, 1.0, -1.0])
+    free = make_exploration(base, psi, 3).sample(np.random.default_rng(4), 6, 0)
+    eps = make_exploration(coupled, psi, 3).sample(np.random.default_rng(4), 6, 0)
+    assert np.array_equal(eps[:, :, :2], free[:, :, :2])  # the same draws for the free DOFs
+    assert np.array_equal(eps[:, :, 2], -eps[:, :, 0])
+    assert np.any(eps[:, :, 0] != 0)
+
+
+@pytest.mark.parametrize(
+    ("source", "sign", "match"),
+    [([0, 1], None, "3 integer DOF indices"), ([0, 2, 1], None, "free"), ([0, 1, 3], None, r"\[0, 3\)"),
+     ([0, 1, 0], [1.0, 1.0, 0.5], "coupling_sign")],
+)
+def test_bad_couplings_are_refused_naming_what_is_wrong(source, sign, match):
+    cfg = ExplorationConfig(sigma=1.0, coupled_to=source, coupling_sign=sign)
+    with pytest.raises(ValueError, match=match):
+        make_exploration(cfg, activations(), 3)

@@ -209,7 +209,7 @@ def test_malformed_requests_are_refused_with_reasons_and_the_executor_keeps_serv
     [({"sigma": [-1.0]}, "sigma"), ({"sigma": -1.0}, "sigma"), ({"sigma": "big"}, "sigma"),
      ({"n_reuse": 20, "n_rollouts": 10}, "n_reuse"),
      ({"task": "juggling"}, "task"), ({"task_params": "[1, 2]"}, "task_params"),
-     ({"task_params": '{"n_links": 3}'}, "task_params")],
+     ({"task_params": '{"n_links": 3}'}, "task_params"), ({"coupling": "mirror"}, "coupling")],
 )
 def test_bad_learner_parameters_stop_it_at_start_naming_the_parameter(tmp_path, params, named):
     learner = start_learner(tmp_path, **{**RUN, **params})

@@ -35,6 +35,7 @@ DEFAULTS: dict[str, Any] = {
     "decay": 0.85,
     "floor": 0.0,
     "noise": "most_active",
+    "mirror": True,
 }
 
 
@@ -60,6 +61,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     lr.add_argument("--decay", type=float, default=DEFAULTS["decay"], help="noise factor per update")
     lr.add_argument("--floor", type=float, default=DEFAULTS["floor"], help="lower bound of that factor")
     lr.add_argument("--c", type=float, default=10.0, help="PI2's eq. (22) constant")
+    lr.add_argument(
+        "--mirror",
+        action=argparse.BooleanOptionalAction,
+        default=DEFAULTS["mirror"],
+        help="left and right legs explore mirror-symmetrically (pi2_sim.dog.MIRROR_SOURCE)",
+    )
 
 
 def trials_to_fraction(curve: np.ndarray, trials: np.ndarray, target: float, frac: float = 0.8) -> int | None:
@@ -75,9 +82,16 @@ def trials_to_fraction(curve: np.ndarray, trials: np.ndarray, target: float, fra
 def _exploration(args: argparse.Namespace, task: Any) -> Any:
     from pi2_ros.core.exploration import ExplorationConfig, make_exploration
 
+    source, sign = task.exploration_couplings()["mirror"] if args.mirror else (None, None)
     sigma = np.tile([args.hip_sigma, args.sigma, args.sigma], 4).tolist()
     cfg = ExplorationConfig(
-        kind=args.noise, sigma=sigma, schedule="exponential", decay=args.decay, floor=args.floor
+        kind=args.noise,
+        sigma=sigma,
+        schedule="exponential",
+        decay=args.decay,
+        floor=args.floor,
+        coupled_to=source,
+        coupling_sign=sign,
     )
     return make_exploration(cfg, task.activations(), task.dmp_config.n_dofs)
 
@@ -233,6 +247,7 @@ def _summary(results: list[dict[str, Any]], args: argparse.Namespace, rt: dict[s
             "rollouts": args.rollouts,
             "reuse": args.reuse,
             "c": args.c,
+            "mirror": args.mirror,
             "workers": args.workers,
         },
     }

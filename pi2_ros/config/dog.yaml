@@ -13,6 +13,8 @@ pi2_learner:
     exploration: most_active
     # noise std per DOF, legs FR, FL, RR, RL x (hip, upper, lower): hips explore less
     sigma: [100.0, 1000.0, 1000.0, 100.0, 1000.0, 1000.0, 100.0, 1000.0, 1000.0, 100.0, 1000.0, 1000.0]
+    # left legs explore as the right ones, mirrored: a jump straight ahead is symmetric (docs/dog.md)
+    coupling: mirror
     schedule: exponential
     decay: 0.85
     floor: 0.0

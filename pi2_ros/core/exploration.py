@@ -9,6 +9,10 @@ Noise models (all draw from a ``numpy.random.Generator`` passed in; eps has shap
   eps_t has one non-zero component per DOF.  Schaal's MATLAB code calls this ``bases_noise``.
 
 Annealing: the standard deviation is ``sigma * schedule.factor(update)``.
+
+Coupling (:class:`CoupledExploration`, any model): DOF i receives ``sign[i]`` times the noise drawn for DOF
+``source[i]`` -- a covariance with perfectly correlated DOFs, e.g. mirror-symmetric legs of a quadruped whose
+task (a jump straight ahead) is symmetric, so that exploration does not buy roll and yaw.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ import numpy as np
 
 __all__ = [
     "ConstantSchedule",
+    "CoupledExploration",
     "Exploration",
     "ExplorationConfig",
     "ExponentialSchedule",
@@ -202,6 +207,43 @@ class MostActiveBasisExploration(Exploration):
         return eps
 
 
+class CoupledExploration(Exploration):
+    """Wraps a noise model: DOF i gets ``sign[i] * eps[..., source[i], :]`` of the wrapped model's draw.
+
+    Args:
+        base: the noise model that draws (its sigma and schedule apply to the source DOFs).
+        source: (n_dofs,) index of the DOF whose noise DOF i takes; ``source[i] == i`` for a free DOF, and a
+            source must itself be free (no chains).
+        sign: (n_dofs,) +1 or -1 per DOF (e.g. -1 for a mirrored hip abduction axis); None = all +1.
+    """
+
+    def __init__(self, base: Exploration, source: list[int] | np.ndarray, sign: list[float] | None = None):
+        self.base = base
+        self.n_steps, self.n_dofs, self.n_bases = base.n_steps, base.n_dofs, base.n_bases
+        src = np.asarray(source).reshape(-1)
+        if src.shape != (self.n_dofs,) or not np.issubdtype(src.dtype, np.integer):
+            raise ValueError(f"coupled_to must be {self.n_dofs} integer DOF indices, got {list(source)}")
+        if np.any(src < 0) or np.any(src >= self.n_dofs) or np.any(src[src] != src):
+            raise ValueError(f"coupled_to must name free DOFs in [0, {self.n_dofs}), got {list(src)}")
+        sgn = np.ones(self.n_dofs) if sign is None else np.asarray(sign, dtype=float).reshape(-1)
+        if sgn.shape != (self.n_dofs,) or not np.all(np.isin(sgn, (-1.0, 1.0))):
+            raise ValueError(f"coupling_sign must be {self.n_dofs} values of +1 or -1, got {sign}")
+        self.source, self.sign = src, sgn
+
+    def sample(self, rng: np.random.Generator, n_rollouts: int, update: int) -> np.ndarray:
+        eps = self.base.sample(rng, n_rollouts, update)
+        return eps[:, :, self.source, :] * self.sign[None, None, :, None]
+
+    def std(self, update: int) -> np.ndarray:
+        return self.base.std(update)[self.source]
+
+    def state_dict(self) -> dict[str, Any]:
+        return self.base.state_dict()
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.base.load_state_dict(state)
+
+
 @dataclass
 class ExplorationConfig:
     """Typed configuration of an exploration model (see :func:`make_exploration`).
@@ -210,6 +252,7 @@ class ExplorationConfig:
         kind: "most_active" (paper), "gaussian" (per step) or "gaussian_episodic" (held per roll-out).
         sigma: std in theta units, scalar or one per DOF.
         schedule: "constant", "exponential" or "linear"; decay / floor / n_updates parametrise it.
+        coupled_to / coupling_sign: optional :class:`CoupledExploration` (None = every DOF independent).
     """
 
     kind: str = "most_active"
@@ -218,6 +261,8 @@ class ExplorationConfig:
     decay: float = 0.99
     floor: float = 0.0
     n_updates: int = 100
+    coupled_to: list[int] | None = None
+    coupling_sign: list[float] | None = None
 
 
 def make_exploration(config: ExplorationConfig, activations: np.ndarray, n_dofs: int) -> Exploration:
@@ -225,15 +270,20 @@ def make_exploration(config: ExplorationConfig, activations: np.ndarray, n_dofs:
     schedule = make_schedule(config.schedule, config.decay, config.floor, config.n_updates)
     psi = np.asarray(activations, dtype=float)
     sigma = np.asarray(config.sigma, dtype=float)
+    base: Exploration
     if config.kind == "most_active":
-        return MostActiveBasisExploration(psi, n_dofs, sigma, schedule)
-    if config.kind in ("gaussian", "gaussian_episodic"):
-        return GaussianExploration(
+        base = MostActiveBasisExploration(psi, n_dofs, sigma, schedule)
+    elif config.kind in ("gaussian", "gaussian_episodic"):
+        base = GaussianExploration(
             psi.shape[0], n_dofs, psi.shape[1], sigma, schedule, per_step=config.kind == "gaussian"
         )
-    raise ValueError(
-        f"unknown exploration kind {config.kind!r}; choose most_active, gaussian or gaussian_episodic"
-    )
+    else:
+        raise ValueError(
+            f"unknown exploration kind {config.kind!r}; choose most_active, gaussian or gaussian_episodic"
+        )
+    if config.coupled_to is None:
+        return base
+    return CoupledExploration(base, config.coupled_to, config.coupling_sign)
 
 
 # --- compact form for messages ------------------------------------------------------------------------
@@ -277,4 +327,4 @@ def expand_noise(start_steps: np.ndarray, values: np.ndarray, n_steps: int) -> n
             raise ValueError("expand_noise: start_steps must be integers")
         starts = starts.astype(np.int64)
     segment = np.searchsorted(starts, np.arange(n_steps), side="right") - 1
-    return values[segment].copy()
+    return values[segment]  # integer indexing returns a new array

@@ -140,6 +140,11 @@ class Task(ABC):
     def reset(self, seed: int | None = None) -> None:  # noqa: B027 -- optional hook, deterministic default
         """Re-seed the task's own randomness (noise in a simulator, randomised start); no-op by default."""
 
+    def exploration_couplings(self) -> dict[str, tuple[list[int], list[float]]]:
+        """Named ways to tie DOFs' exploration together: name -> (source per DOF, sign per DOF), the
+        arguments of :class:`~pi2_ros.core.exploration.CoupledExploration`. None by default."""
+        return {}
+
     # Convenience derived from the fields above -------------------------------------------------------
 
     def basis_vectors(self) -> np.ndarray:
