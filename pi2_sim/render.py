@@ -34,10 +34,11 @@ __all__ = [
 STRIP_TIMES = (0.0, 0.30, 0.42, 0.55, 0.75, 2.0)
 
 
-def _camera(p, width: int, height: int, target_x: float = 0.6):
+def _camera(p, width: int, height: int, target_x: float = 0.7):
+    # framed from the start (x = -0.3 m) to past the goal (x = 1.7 m): learned jumps land near the goal
     view = p.computeViewMatrixFromYawPitchRoll(
         cameraTargetPosition=[target_x, 0.0, 0.12],
-        distance=1.6,
+        distance=2.3,
         yaw=0.0,
         pitch=-6.0,
         roll=0.0,

@@ -228,3 +228,33 @@ def test_cmaes_takes_one_sigma_per_dof_as_per_coordinate_scales():
     assert 7 < spread[1] / spread[0] < 13, spread
     with pytest.raises(ValueError, match="sigma"):
         make_updater("cmaes", sigma=[1.0, -1.0])
+
+
+@pytest.mark.parametrize("algo", ALL)
+def test_coupled_exploration_keeps_every_updater_in_the_coupled_subspace(algo):
+    """DOF 2 explores as DOF 0 mirrored (sign -1): every proposal and every theta obey it (CMA-ES searches
+    the free DOFs only, the learner projects the others' proposals)."""
+    task = ViaPointTask(n_dofs=3)
+    sigma = recommended_sigma(3)
+    updater = make_updater(algo, **_params(algo, task, sigma))
+    explo = make_exploration(
+        ExplorationConfig(sigma=sigma, schedule="constant", coupled_to=[0, 1, 0], coupling_sign=[1, 1, -1]),
+        task.activations(), 3,
+    )
+    sent = []
+
+    class Spy(SerialExecutor):
+        def execute(self, requests):
+            sent.extend(r for r in requests if not r.evaluation)
+            return super().execute(requests)
+
+    learner = Learner(task, Spy(task), updater, explo,
+                      LearnerConfig(n_updates=4, n_reuse=5 if updater.accepts_reuse else 0), rng=1)
+    theta0 = learner.theta.copy()
+    learner.learn()
+    assert all(np.array_equal(r.eps[:, 2], -r.eps[:, 0]) for r in sent)
+    assert any(np.any(r.eps[:, 0] != 0) for r in sent)
+    # theta moves only along the coupling: DOF 2's change mirrors DOF 0's
+    delta = learner.theta - theta0
+    np.testing.assert_allclose(delta[2], -delta[0], rtol=1e-9, atol=1e-9 * np.abs(delta).max())
+    assert np.any(delta[0] != 0)

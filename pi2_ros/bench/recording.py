@@ -2,25 +2,26 @@
 
 For each case (the 50-DOF via-point arm and the dog by default) the same training runs over ROS -- a real
 learner process and executor processes, as ``pi2 train`` starts them -- alternately without and with
-``bag`` set, ``--repeats`` times each. Per run it measures the training time from the learner's own log
-(its "run ..." line, logged just before learning starts, to its "done" line; rclpy's nanosecond stamps),
-and for the recorded runs the time spent inside the recorder (the bag's ``custom_data``
-``pi2.recording_seconds``: serializing, writing, closing chunks and flushing after every trial; the
-set-up -- creating the bag, loading message definitions, before learning starts -- is
-``pi2.recording_setup_seconds``, reported apart; closing the bag happens after the run). Reported: the
-median training time without and with the bag, their relative difference (side by side: noisy on a busy
-machine: fastest runs, medians, and the median of the paired with/without ratios), and the recorder's
-time as a share of the training time with the bag (wall time inside the recorder; an upper bound of what
-it adds, since most results are recorded while the executors compute the next roll-outs; under CPU
-contention it includes preemption), and "isolated": the recorded messages recorded again in the bench
-process, without contention, over the training time without a bag. Target: the recorder's median share
-under 3 % (the side-by-side differences are printed too, but on a shared machine they scatter by tens of
-percent between identical runs).
+``bag`` set, ``--repeats`` times each (the order alternates too, so a drift of the machine's speed hits both
+alike). Per run it reads the learner's own log (rclpy's nanosecond stamps): the training time, from its
+"run ..." line (logged just before learning starts) to its "done" line, and the time of every update (from
+one "update k/N" line to the next), whose median is robust to the bursts of a shared machine. For the
+recorded runs it also reads the recorder's own figures from the bag's ``custom_data``:
+``pi2.recording_seconds`` (serializing, writing, closing chunks and flushing after every trial) and
+``pi2.recording_setup_seconds`` (creating the bag and loading message definitions, before learning starts;
+reported apart; closing the bag happens after the run).
+
+Reported: the side-by-side difference with / without a bag of the median update time (per repeat, then the
+median over repeats: **the target, under 3 %**), of the pooled update times, and of the training times
+(fastest, median, paired); the recorder's time as a share of the training time (all of its work, including
+what happens while the executors compute and so adds nothing to the wall time); and "isolated": the
+recorded messages recorded again in the bench process, over the training time without a bag.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import random
@@ -50,6 +51,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--updates", type=int, help="override the updates per run of every case")
     parser.add_argument("--json", type=Path, help="write the measurements here")
     parser.add_argument("--keep", type=Path, help="keep the bags and logs in this directory")
+
+
+_UPDATE = re.compile(r"^update (\d+)/\d+: ")
+
+
+def update_seconds(log: str) -> list[float]:
+    """Time of each update after the first, from the stamps of the learner's "update k/N" lines."""
+    stamps = []
+    for line in log.splitlines():
+        m = _STAMP.search(line)
+        if m and _UPDATE.match(m.group(2)):
+            stamps.append(float(m.group(1)))
+    return [b - a for a, b in itertools.pairwise(stamps)]
 
 
 def training_seconds(log: str) -> float:
@@ -136,7 +150,9 @@ def run_case(name: str, case: dict[str, Any], repeats: int, work: Path) -> dict[
                 code = learner.wait(1800)
                 if code != 0:
                     raise RuntimeError(f"{tag}: learner exited with {code}:\n{learner.output()[-2000:]}")
-                row = {"repeat": rep, "bag": with_bag, "train_s": training_seconds(learner.output())}
+                steps = update_seconds(learner.output())
+                row = {"repeat": rep, "bag": with_bag, "train_s": training_seconds(learner.output()),
+                       "update_s": steps, "update_median_s": statistics.median(steps)}
                 if with_bag:
                     with open_bag(work / tag) as bag:
                         row["recorder_s"] = float(bag.custom_data["pi2.recording_seconds"])
@@ -145,7 +161,8 @@ def run_case(name: str, case: dict[str, Any], repeats: int, work: Path) -> dict[
                     row["bag_bytes"] = sum(f.stat().st_size for f in (work / tag).iterdir())
                     row["recorder_isolated_s"] = rerecord_seconds(work / tag, work)
                 runs.append(row)
-                print(f"  {tag}: training {row['train_s']:.3f} s"
+                print(f"  {tag}: training {row['train_s']:.3f} s, "
+                      f"update {1e3 * row['update_median_s']:.2f} ms"
                       + (f", recorder {row['recorder_s']:.3f} s" if with_bag else ""), flush=True)
     finally:
         for p in executors:
@@ -154,6 +171,10 @@ def run_case(name: str, case: dict[str, Any], repeats: int, work: Path) -> dict[
     with_ = [r["train_s"] for r in runs if r["bag"]]
     paired = [w / wo - 1.0 for w, wo in zip(with_, without, strict=True)]  # runs of one repeat are neighbours
     shares = [r["recorder_s"] / r["train_s"] for r in runs if r["bag"]]
+    by_repeat = {(r["repeat"], r["bag"]): r["update_median_s"] for r in runs}
+    paired_update = [by_repeat[(k, True)] / by_repeat[(k, False)] - 1.0 for k in range(repeats)]
+    pooled_with = statistics.median(x for r in runs if r["bag"] for x in r["update_s"])
+    pooled_without = statistics.median(x for r in runs if not r["bag"] for x in r["update_s"])
     return {
         "case": name, **{k: v for k, v in case.items() if k != "entry"},
         "runs": runs,
@@ -162,14 +183,18 @@ def run_case(name: str, case: dict[str, Any], repeats: int, work: Path) -> dict[
         "wall_overhead": statistics.median(with_) / statistics.median(without) - 1.0,
         "wall_overhead_paired": statistics.median(paired),
         "wall_overhead_min": min(with_) / min(without) - 1.0,
+        "update_median_s_without": pooled_without,
+        "update_median_s_with": pooled_with,
+        "update_overhead_pooled": pooled_with / pooled_without - 1.0,
+        "update_overhead_paired": statistics.median(paired_update),
         "recorder_share": statistics.median(shares),
         "recorder_share_max": max(shares),
         "recorder_isolated_share": statistics.median(
             r["recorder_isolated_s"] for r in runs if r["bag"]) / statistics.median(without),
         "recorder_setup_s": statistics.median(r["recorder_setup_s"] for r in runs if r["bag"]),
         "target": 0.03,
-        # on the direct measurement: side-by-side differences scatter by tens of % on a shared machine
-        "meets_target": statistics.median(shares) < 0.03,
+        # side by side, on the robust statistic: the median update time, paired by repeat
+        "meets_target": statistics.median(paired_update) < 0.03,
     }
 
 
@@ -195,22 +220,24 @@ def run(args: argparse.Namespace) -> int:
         if not args.keep:
             shutil.rmtree(work, ignore_errors=True)
     print()
-    head = (f"{'case':<11} {'w/o [s]':>8} {'with [s]':>8} {'diff min':>8} {'median':>7} {'paired':>7} "
-            f"{'recorder':>8} {'isolated':>8} {'set-up':>7}  target (recorder < 3 %)")
+    head = (f"{'case':<11} {'update w/o':>10} {'with':>8} {'paired':>7} {'pooled':>7}  "
+            f"{'train w/o':>9} {'with':>7} {'paired':>7}  {'recorder':>8} {'isolated':>8} {'set-up':>7}"
+            "  target")
     print(head)
     for r in results:
-        print(f"{r['case']:<11} {min(x['train_s'] for x in r['runs'] if not x['bag']):>8.3f} "
-              f"{min(x['train_s'] for x in r['runs'] if x['bag']):>8.3f} "
-              f"{100 * r['wall_overhead_min']:>7.1f}% {100 * r['wall_overhead']:>6.1f}% "
-              f"{100 * r['wall_overhead_paired']:>6.1f}% {100 * r['recorder_share']:>7.2f}% "
-              f"{100 * r['recorder_isolated_share']:>7.2f}% "
-              f"{r['recorder_setup_s']:>6.3f}s  {'met' if r['meets_target'] else 'MISSED'}")
-    print(f"({time.monotonic() - t0:.0f} s.) w/o, with: the fastest run of each kind; diff min: fastest with"
-          " / fastest without - 1; median: the same with medians; paired: median over repeats of with /"
-          " without - 1; recorder: median time inside the recorder / training time (an upper bound: most"
-          " results are recorded while executors compute the next roll-outs; on a busy machine it includes"
-          " preemption); isolated: the same messages re-recorded in this process (fastest of 3) / median"
-          " training time without a bag; set-up: bag creation, before learning.")
+        print(f"{r['case']:<11} {1e3 * r['update_median_s_without']:>8.2f}ms "
+              f"{1e3 * r['update_median_s_with']:>6.2f}ms "
+              f"{100 * r['update_overhead_paired']:>6.1f}% {100 * r['update_overhead_pooled']:>6.1f}%  "
+              f"{r['median_train_s_without']:>8.2f}s {r['median_train_s_with']:>6.2f}s "
+              f"{100 * r['wall_overhead_paired']:>6.1f}%  {100 * r['recorder_share']:>7.2f}% "
+              f"{100 * r['recorder_isolated_share']:>7.2f}% {r['recorder_setup_s']:>6.3f}s  "
+              f"{'met' if r['meets_target'] else 'MISSED'} (paired update < 3 %)")
+    print(f"({time.monotonic() - t0:.0f} s.) update: median time of one update without / with a bag, pooled"
+          " over the repeats; paired: median over repeats of (median update with / median update without) - 1"
+          " (the target); pooled: the same on the pooled medians; train: median training time, and its paired"
+          " difference; recorder: time inside the recorder / training time (all of its work; most of it runs"
+          " while the executors compute); isolated: the same messages re-recorded in this process (fastest"
+          " of 3) / median training time without a bag; set-up: bag creation, before learning.")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"bench": "recording", "results": results}, indent=2))

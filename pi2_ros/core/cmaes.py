@@ -90,7 +90,32 @@ class CMAES(Updater):
         self.options = dict(options or {})
         self.es: Any = None
         self._randn = _GeneratorRandn()
-        self._asked: np.ndarray | None = None  # (popsize, D*B) the solutions of the last ask
+        self._asked: np.ndarray | None = None  # (popsize, D*B) the solutions of the last ask, all DOFs
+        self._asked_free: np.ndarray | None = None  # the same as cma asked them (free DOFs only)
+        self._source: np.ndarray | None = None  # coupling (Updater.couple); None = every DOF free
+        self._sign: np.ndarray | None = None
+        self._theta0: np.ndarray | None = None  # (D, B) the mean cma started from
+
+    def couple(self, source: np.ndarray, sign: np.ndarray) -> None:
+        """Search only the free DOFs (source[i] == i); a coupled DOF moves as sign[i] x its source, i.e.
+        theta = theta_0 + C (x - x_0) with C the coupling and theta_0 the mean cma started from."""
+        if self.es is not None:
+            raise RuntimeError("CMAES: the coupling must be set before the first proposal")
+        self._source, self._sign = np.asarray(source, dtype=int), np.asarray(sign, dtype=float)
+
+    def _free(self, n_dofs: int) -> np.ndarray:
+        everything = np.arange(n_dofs)
+        return everything if self._source is None else np.flatnonzero(self._source == everything)
+
+    def _expand(self, x: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+        """(P, F*B) solutions over the free DOFs -> (P, D*B) over all (as is without a coupling)."""
+        if self._source is None:
+            return x
+        assert self._sign is not None and self._theta0 is not None
+        free = self._free(shape[0])
+        step = (x - self._theta0[free].ravel()[None]).reshape(len(x), len(free), shape[1])
+        full = step[:, np.searchsorted(free, self._source), :] * self._sign[None, :, None]
+        return (self._theta0[None] + full).reshape(len(x), -1)
 
     def _make_es(self, theta: np.ndarray, popsize: int) -> None:
         import cma
@@ -105,11 +130,13 @@ class CMAES(Updater):
             "verb_disp": 0,
         }
         assert self.sigma is not None
+        free = self._free(theta.shape[0])
+        self._theta0 = np.array(theta, dtype=float)
         if self._dof_scale is not None:
             if self._dof_scale.size != theta.shape[0]:
                 raise ValueError(f"CMAES: {self._dof_scale.size} sigmas for {theta.shape[0]} DOFs")
-            opts["CMA_stds"] = np.repeat(self._dof_scale, theta.shape[1]).tolist()
-        self.es = cma.CMAEvolutionStrategy(np.asarray(theta, dtype=float).ravel(), self.sigma, opts)
+            opts["CMA_stds"] = np.repeat(self._dof_scale[free], theta.shape[1]).tolist()
+        self.es = cma.CMAEvolutionStrategy(np.asarray(theta, dtype=float)[free].ravel(), self.sigma, opts)
 
     def propose(
         self, theta: np.ndarray, rng: np.random.Generator, n_rollouts: int, update: int
@@ -125,10 +152,10 @@ class CMAES(Updater):
             )
         self._randn.rng = rng
         try:
-            x = np.array(self.es.ask(), dtype=float)
+            self._asked_free = np.array(self.es.ask(), dtype=float)
         finally:
             self._randn.rng = None
-        self._asked = x
+        x = self._asked = self._expand(self._asked_free, np.shape(theta))
         eps = x - np.asarray(theta, dtype=float).ravel()[None]
         return np.repeat(eps.reshape(n_rollouts, 1, *np.shape(theta)), self.n_steps, axis=1)
 
@@ -151,10 +178,11 @@ class CMAES(Updater):
         if np.all(np.isnan(f)):
             raise RuntimeError("CMAES: no roll-out of cma's population succeeded")
         f = np.where(np.isnan(f), np.nanmax(f), f)
-        self.es.tell(list(self._asked), f.tolist())
-        self._asked = None
+        self.es.tell(list(self._asked_free), f.tolist())
+        self._asked = self._asked_free = None
+        mean = self._expand(np.asarray(self.es.mean, dtype=float)[None], theta.shape)
         return UpdateResult(
-            theta=np.asarray(self.es.mean, dtype=float).reshape(theta.shape).copy(),
+            theta=mean.reshape(theta.shape).copy(),
             info={"sigma": float(self.es.sigma), "best_cost": float(np.min(f))},
         )
 
@@ -169,6 +197,7 @@ class CMAES(Updater):
         return {
             "sigma": self.sigma,
             "n_steps": self.n_steps,
+            "theta0": None if self._theta0 is None else self._theta0.tolist(),
             "es": None if self.es is None else base64.b64encode(pickle.dumps(self.es)).decode("ascii"),
         }
 
@@ -177,6 +206,7 @@ class CMAES(Updater):
             return
         self.sigma = state.get("sigma")
         self.n_steps = state.get("n_steps")
+        self._theta0 = None if state.get("theta0") is None else np.asarray(state["theta0"], dtype=float)
         es = state.get("es")
         self.es = None if es is None else pickle.loads(base64.b64decode(es))
         if self.es is not None:

@@ -131,6 +131,15 @@ class Exploration(ABC):
         """Current per-DOF standard deviation, (n_dofs,)."""
         return self.sigma * self.schedule.factor(update)  # type: ignore[attr-defined]
 
+    @property
+    def coupling(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(source, sign) per DOF when DOFs are coupled (:class:`CoupledExploration`), else None."""
+        return None
+
+    def couple(self, eps: np.ndarray) -> np.ndarray:
+        """Noise drawn elsewhere (an updater's own proposals) made to obey this model's coupling; as is."""
+        return eps
+
     def state_dict(self) -> dict[str, Any]:
         """Serialisable adaptive state (none for the fixed models here)."""
         return {}
@@ -199,9 +208,9 @@ class MostActiveBasisExploration(Exploration):
     def sample(self, rng: np.random.Generator, n_rollouts: int, update: int) -> np.ndarray:
         n_seg = len(self.segment_starts)
         values = rng.standard_normal((n_rollouts, n_seg, self.n_dofs)) * self.std(update)[None, None, :]
-        eps = np.zeros((n_rollouts, self.n_steps, self.n_dofs, self.n_bases))
-        steps = np.arange(self.n_steps)
-        eps[:, steps, :, self.active] = values[:, self.segment_of_step, :].transpose(1, 0, 2)
+        # one broadcast select instead of a scattered assignment (the dog's batch is 1.4 M values)
+        onehot = self.active[:, None] == np.arange(self.n_bases)[None, :]  # (N, B)
+        eps = np.where(onehot[None, :, None, :], values[:, self.segment_of_step, :, None], 0.0)
         if self.zero_after is not None:
             eps[:, self.zero_after :] = 0.0
         return eps
@@ -229,10 +238,24 @@ class CoupledExploration(Exploration):
         if sgn.shape != (self.n_dofs,) or not np.all(np.isin(sgn, (-1.0, 1.0))):
             raise ValueError(f"coupling_sign must be {self.n_dofs} values of +1 or -1, got {sign}")
         self.source, self.sign = src, sgn
+        self._tied = np.flatnonzero(src != np.arange(self.n_dofs))  # the DOFs that copy another's noise
 
     def sample(self, rng: np.random.Generator, n_rollouts: int, update: int) -> np.ndarray:
-        eps = self.base.sample(rng, n_rollouts, update)
-        return eps[:, :, self.source, :] * self.sign[None, None, :, None]
+        return self._tie(self.base.sample(rng, n_rollouts, update))
+
+    def _tie(self, eps: np.ndarray) -> np.ndarray:
+        # in place, one tied DOF at a time (basic slices): the dog's batch is 10 x 241 x 12 x 50 values
+        for d in self._tied:
+            np.multiply(eps[:, :, self.source[d], :], self.sign[d], out=eps[:, :, d, :])
+        return eps
+
+    @property
+    def coupling(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.source.copy(), self.sign.copy()
+
+    def couple(self, eps: np.ndarray) -> np.ndarray:
+        """(K, N, n_dofs, B) noise with DOF i replaced by sign[i] x DOF source[i]'s (a new array)."""
+        return self._tie(np.array(eps, dtype=float))
 
     def std(self, update: int) -> np.ndarray:
         return self.base.std(update)[self.source]

@@ -242,6 +242,8 @@ class Learner:
         self.executor = executor
         self.updater = updater
         self.exploration = exploration
+        if exploration.coupling is not None:
+            updater.couple(*exploration.coupling)
         self.config = config or LearnerConfig()
         self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
         self.callbacks = list(callbacks)
@@ -403,6 +405,8 @@ class Learner:
         eps_new = self.updater.propose(self.theta, self.rng, n_new, u)
         if eps_new is None:
             eps_new = self.exploration.sample(self.rng, n_new, u)
+        else:
+            eps_new = self.exploration.couple(eps_new)
         eps_new = np.asarray(eps_new, dtype=float)
         if eps_new.shape != (n_new, n, d, b):
             raise ValueError(f"exploration noise must be {(n_new, n, d, b)}, got {eps_new.shape}")

@@ -96,6 +96,11 @@ class Updater(ABC):
     def tell(self, batch: RolloutBatch, result: UpdateResult) -> None:  # noqa: B027 -- optional hook
         """Hook after :meth:`update` for rules that adapt their exploration."""
 
+    def couple(self, source: np.ndarray, sign: np.ndarray) -> None:  # noqa: B027 -- optional hook
+        """Told once by the learner when the run's exploration couples DOFs (DOF i moves as sign[i] x DOF
+        source[i]). The learner makes :meth:`propose`'s noise obey the coupling; an updater that must know
+        its executed samples exactly (CMA-ES) searches the free DOFs only."""
+
     def state_dict(self) -> dict[str, Any]:
         """JSON-serialisable internal state (lists, numbers, strings)."""
         return {}
