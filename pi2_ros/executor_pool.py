@@ -99,6 +99,7 @@ class RosExecutorPool:
         self._executor = SingleThreadedExecutor(context=node.context)
         self._executor.add_node(node)
         self._warned_versions: set[str] = set()
+        self._open = False  # a submitted batch not collected yet
         self.reissues = 0
         self.served: dict[str, int] = {}  # accepted results per executor
 
@@ -200,12 +201,17 @@ class RosExecutorPool:
 
     def execute(self, requests: list[RolloutRequest]) -> list[CoreResult]:
         """Run ``requests`` on the executors; one valid result per request, in request order."""
+        return self.submit(requests)()
+
+    def submit(self, requests: list[RolloutRequest]) -> Callable[[], list[CoreResult]]:
+        """Publish ``requests`` now; the returned call spins until each has one valid result (in request
+        order), reissuing as needed. One batch at a time: collect it before submitting the next."""
+        if self._open:
+            raise RuntimeError("submit: the previous batch has not been collected")
         keys = {(r.update, r.index): i for i, r in enumerate(requests)}
         if len(keys) != len(requests):
             raise ValueError("execute: requests of one batch must have distinct (update, index)")
-        n_steps = self.context.dmp.config.n_steps
         pending = {i: _Pending(r) for i, r in enumerate(requests)}
-        results: list[CoreResult | None] = [None] * len(requests)
         sent: list[tuple[Any, bytes]] = []
         for i in sorted(pending):
             self._send(i, pending[i], sent)
@@ -213,6 +219,21 @@ class RosExecutorPool:
         if self.on_message is not None:
             for m, raw in sent:
                 self.on_message("request", m, raw)
+        self._open = True
+        return lambda: self._collect(requests, keys, pending)
+
+    def _collect(self, requests: list[RolloutRequest], keys: dict[tuple[int, int], int],
+                 pending: dict[int, _Pending]) -> list[CoreResult]:
+        n_steps = self.context.dmp.config.n_steps
+        results: list[CoreResult | None] = [None] * len(requests)
+        try:
+            self._wait(requests, keys, pending, results, n_steps)
+        finally:
+            self._open = False
+        return [r for r in results if r is not None]
+
+    def _wait(self, requests: list[RolloutRequest], keys: dict[tuple[int, int], int],
+              pending: dict[int, _Pending], results: list[CoreResult | None], n_steps: int) -> None:
         while pending:
             self._spin(0.01)
             inbox, self._inbox[:] = list(self._inbox), []
@@ -246,4 +267,3 @@ class RosExecutorPool:
                     self._retry(i, p, f"executor {p.executor_id} died")
                 elif now - p.sent_at > self.rollout_timeout:
                     self._retry(i, p, f"no result within {self.rollout_timeout:.1f} s")
-        return [r for r in results if r is not None]

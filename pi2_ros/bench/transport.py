@@ -4,8 +4,9 @@ Measures in one run, on this machine:
 
 - the floor: a bare rclpy round trip between two processes of messages of the sizes a roll-out needs
   (a RolloutRequest out, a RolloutResult back), sequential (median) and in a burst of K (per message);
-- training wall time per update in-process (serial; the dog also with a 2-process pool) and over ROS with 1
-  and 2 executor processes, for the 10- and 50-DOF via-point arm and the dog;
+- training wall time per update (the median over the updates after the first) in-process (serial; the dog
+  also with a 2-process pool) and over ROS with 1 and 2 executor processes, for the 10- and 50-DOF via-point
+  arm and the dog;
 - the ROS cost per roll-out, (ROS - in-process) wall time per update / roll-outs per update, against the
   floor for the same message sizes.
 
@@ -33,7 +34,7 @@ CASES = [("viapoint", {"n_dofs": 10}), ("viapoint", {"n_dofs": 50}), ("dog", {})
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", type=Path, help="write the figures here")
     parser.add_argument("--updates", type=int, default=30, help="updates per via-point training run")
-    parser.add_argument("--dog-updates", type=int, default=8, help="updates per dog training run")
+    parser.add_argument("--dog-updates", type=int, default=12, help="updates per dog training run")
     parser.add_argument("--round-trips", type=int, default=200, help="bare round trips per message size")
     parser.add_argument(
         "--cases",
@@ -192,8 +193,9 @@ def in_process(case: tuple[str, dict], updates: int, workers: int) -> float:
 
         learner.callbacks.append(Stamp())
         learner.learn()
-        # From the end of the first update to the end of the last: no scene loading, no first batch of 10.
-        return (stamps[-1] - stamps[0]) / (updates - 1)
+        # The median time of one update after the first (no scene loading, no first batch of 10): robust to
+        # the bursts of a shared machine, and the same statistic as over ROS.
+        return float(np.median(np.diff(stamps)))
     finally:
         close = getattr(executor, "close", None)
         if close:
@@ -253,7 +255,7 @@ def over_ros(case: tuple[str, dict], updates: int, executors: int, log_dir: Path
         # wall_time runs from the learner's start of training (initial evaluation included).
         # As in-process: from the end of the first update to the end of the last (the executors' first
         # request loads their scene; the first update runs 10 roll-outs).
-        return (updates_seen[-1].wall_time - updates_seen[0].wall_time) / (updates - 1)
+        return float(np.median(np.diff([u.wall_time for u in updates_seen])))
     finally:
         for p in procs:
             p.stop()

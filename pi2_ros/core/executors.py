@@ -1,4 +1,4 @@
-"""In-process roll-out executors: serial, and a process pool.
+"""In-process roll-out executors (serial, a process pool) and :func:`submit`, how the learner starts a batch.
 
 Both return results in request order.  Determinism: a roll-out's outcome depends only on its request
 (theta, eps, seed -- the learner draws the seed from its own generator) and on the task, never on which
@@ -13,7 +13,20 @@ from typing import Any
 
 from pi2_ros.core.task import RolloutRequest, RolloutResult, Task, run_rollout
 
-__all__ = ["PoolExecutor", "SerialExecutor"]
+__all__ = ["PoolExecutor", "SerialExecutor", "submit"]
+
+
+def submit(executor: Any, requests: list[RolloutRequest]) -> Callable[[], list[RolloutResult]]:
+    """Start ``requests`` and return the call that waits for their results (in request order).
+
+    An executor with a ``submit(requests)`` method of its own (the process pool, the ROS pool) starts the
+    roll-outs at once, so that the caller can compute while they run; for any other executor the batch runs
+    in ``execute`` when the returned call is made.
+    """
+    own = getattr(executor, "submit", None)
+    if own is not None:
+        return own(requests)
+    return lambda: executor.execute(requests)
 
 
 class SerialExecutor:
@@ -85,10 +98,15 @@ class PoolExecutor:
         self._pool: Any = ctx.Pool(self.n_workers, initializer=_init_worker, initargs=(task_factory,))
 
     def execute(self, requests: list[RolloutRequest]) -> list[RolloutResult]:
+        return self.submit(requests)()
+
+    def submit(self, requests: list[RolloutRequest]) -> Callable[[], list[RolloutResult]]:
+        """Start the batch in the workers; the returned call waits for its results."""
         if self._pool is None:
             raise RuntimeError("PoolExecutor is closed")
         # chunksize 1: roll-outs can take very different times (a falling robot ends early).
-        return self._pool.map(_run_in_worker, [(r, self.keep_trajectory) for r in requests], chunksize=1)
+        job = self._pool.map_async(_run_in_worker, [(r, self.keep_trajectory) for r in requests], chunksize=1)
+        return job.get
 
     def close(self) -> None:
         if self._pool is not None:

@@ -29,12 +29,13 @@ a learner built with ``state=`` continues bit-identically to an uninterrupted ru
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from pi2_ros.core.executors import submit
 from pi2_ros.core.exploration import Exploration
 from pi2_ros.core.pi2 import rollout_control_costs, validate_costs
 from pi2_ros.core.task import Executor, RolloutRequest, RolloutResult, Task
@@ -353,7 +354,16 @@ class Learner:
     # --- loop -----------------------------------------------------------------------------------------
 
     def _execute(self, requests: list[RolloutRequest]) -> list[RolloutResult]:
-        results = list(self.executor.execute(requests))
+        return self._submit(requests)()
+
+    def _submit(self, requests: list[RolloutRequest]) -> Callable[[], list[RolloutResult]]:
+        """Start ``requests`` on the executor; the returned call waits for, checks and reports the results.
+
+        Between the two the learner does its bookkeeping while the roll-outs run (:func:`submit`)."""
+        collect = submit(self.executor, requests)
+        return lambda: self._checked(requests, list(collect()))
+
+    def _checked(self, requests: list[RolloutRequest], results: list[RolloutResult]) -> list[RolloutResult]:
         if len(results) != len(requests):
             raise RuntimeError(f"executor returned {len(results)} results for {len(requests)} requests")
         for req, res in zip(requests, results, strict=True):
@@ -372,6 +382,13 @@ class Learner:
         With ``prefetch`` the new roll-outs of the next update (which need only the current theta) run in the
         same batch and are kept for :meth:`step` (see ``LearnerConfig.pipeline_evaluation``).
         """
+        return self._begin_evaluation(prefetch)()
+
+    def _begin_evaluation(
+        self, prefetch: bool, n_new: int | None = None
+    ) -> Callable[[], tuple[float, RolloutResult]]:
+        """Submit the evaluation (and with ``prefetch`` the next update's ``n_new`` new roll-outs); the
+        returned call finishes :meth:`evaluate`."""
         n = self._shape[0]
         req = RolloutRequest(
             run_id=self.config.run_id,
@@ -382,26 +399,34 @@ class Learner:
             seed=int(self.rng.integers(0, 2**63 - 1)),
             evaluation=True,
         )
-        batch = [req] + (self._sample_requests() if prefetch else [])
-        res, *rest = self._execute(batch)
-        self._prefetched = (batch[1:], rest) if prefetch else None
-        if not res.ok:
-            raise RuntimeError(f"evaluation roll-out after update {self.update} failed: {res.message}")
-        q = np.asarray(res.state_costs, dtype=float).reshape(1, -1)
-        if q.shape[1] != n:
-            raise ValueError(f"evaluation roll-out returned {q.shape[1]} state costs, expected {n}")
-        cost = rollout_total_costs(
-            self.theta, req.eps[None], q, np.array([res.terminal_cost]), self.basis, self.control_weights
-        )[0]
-        return float(cost), res
+        batch = [req] + (self._sample_requests(n_new) if prefetch else [])
+        collect = self._submit(batch)
+        theta, update = self.theta.copy(), self.update
 
-    def _sample_requests(self) -> list[RolloutRequest]:
+        def finish() -> tuple[float, RolloutResult]:
+            res, *rest = collect()
+            self._prefetched = (batch[1:], rest) if prefetch else None
+            if not res.ok:
+                raise RuntimeError(f"evaluation roll-out after update {update} failed: {res.message}")
+            q = np.asarray(res.state_costs, dtype=float).reshape(1, -1)
+            if q.shape[1] != n:
+                raise ValueError(f"evaluation roll-out returned {q.shape[1]} state costs, expected {n}")
+            cost = rollout_total_costs(
+                theta, req.eps[None], q, np.array([res.terminal_cost]), self.basis, self.control_weights
+            )[0]
+            return float(cost), res
+
+        return finish
+
+    def _sample_requests(self, n_new: int | None = None) -> list[RolloutRequest]:
         """The new roll-outs of update ``self.update``: noise from the updater's ``propose`` hook, else the
-        exploration model, and a task seed each."""
+        exploration model, and a task seed each. ``n_new``: how many (default: K for a first update,
+        else the configured new roll-outs per update)."""
         cfg = self.config
         n, d, b = self._shape
         u = self.update
-        n_new = cfg.n_rollouts if len(self._reuse_eps) == 0 else cfg.new_per_update
+        if n_new is None:
+            n_new = cfg.n_rollouts if len(self._reuse_eps) == 0 else cfg.new_per_update
         eps_new = self.updater.propose(self.theta, self.rng, n_new, u)
         if eps_new is None:
             eps_new = self.exploration.sample(self.rng, n_new, u)
@@ -457,7 +482,6 @@ class Learner:
             update=u,
             reused=reused,
         )
-        batch_costs = rollout_total_costs(self.theta, eps, q, phi, self.basis, self.control_weights)
         t0 = time.perf_counter()
         result: UpdateResult = self.updater.update(batch)
         update_time = time.perf_counter() - t0
@@ -465,19 +489,26 @@ class Learner:
         theta_old, theta_new = self.theta, np.asarray(result.theta, dtype=float)
         if theta_new.shape != (d, b) or not np.all(np.isfinite(theta_new)):
             raise RuntimeError(f"updater {self.updater.name!r} returned invalid theta at update {u}")
+        self.theta = theta_new
+        self.update = u + 1
 
+        # The next roll-outs need only theta_new: start them now, and do the rest of this update's
+        # bookkeeping while they run (it draws nothing from the generator, so the order does not matter).
+        finish = None
+        if cfg.evaluate:
+            n_new = cfg.new_per_update if cfg.n_reuse > 0 else cfg.n_rollouts  # reuse is non-empty below
+            finish = self._begin_evaluation(prefetch_next, n_new)
+        batch_costs = rollout_total_costs(theta_old, eps, q, phi, self.basis, self.control_weights)
         if cfg.n_reuse > 0:
             # Same executed parameters theta_old + eps, re-expressed relative to theta_new (module docstring).
             eps_rel = eps + (theta_old - theta_new)[None, None]
             new_costs = rollout_total_costs(theta_new, eps_rel, q, phi, self.basis, self.control_weights)
             keep = np.argsort(new_costs, kind="stable")[: cfg.n_reuse]
             self._reuse_eps, self._reuse_q, self._reuse_phi = eps_rel[keep], q[keep], phi[keep]
-        self.theta = theta_new
-        self.update = u + 1
 
         eval_cost, eval_res = (None, None)
-        if cfg.evaluate:
-            eval_cost, eval_res = self.evaluate(prefetch=prefetch_next)
+        if finish is not None:
+            eval_cost, eval_res = finish()
             self.curve.append(eval_cost)
             self.curve_rollouts.append(self.n_rollouts)
         return UpdateInfo(

@@ -180,6 +180,10 @@ def run_rollout(task: Task, request: RolloutRequest, keep_trajectory: bool = Fal
 
 @runtime_checkable
 class Executor(Protocol):
-    """Anything that runs a batch of roll-outs and returns one result per request, in request order."""
+    """Anything that runs a batch of roll-outs and returns one result per request, in request order.
+
+    It may also have ``submit(requests)``, which starts the batch and returns a call that waits for the
+    results (:func:`pi2_ros.core.executors.submit`): the learner then computes while the roll-outs run.
+    """
 
     def execute(self, requests: list[RolloutRequest]) -> list[RolloutResult]: ...
