@@ -12,6 +12,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ExecutorStatus.msg"
   "msg/PolicyUpdate.msg"
   "msg/RunInfo.msg"
+  "msg/RolloutRequestBatch.msg"
+  "msg/RolloutResultBatch.msg"
   DEPENDENCIES builtin_interfaces
 )
 

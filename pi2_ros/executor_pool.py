@@ -1,8 +1,9 @@
 """The learner's view of the executors on the ROS graph: a core :class:`~pi2_ros.core.task.Executor`.
 
 ``execute(requests)`` spreads a batch over every live executor that runs the task (fewest outstanding
-first), publishes the requests, and spins the node until every request has one valid result. Along the way
-it:
+first), publishes one RolloutRequestBatch per executor (the transport's per-message cost is then paid once
+per executor, not once per roll-out), and spins the node until every request has one valid result, taken
+from result batches and single results alike. Along the way it:
 
 - reissues a roll-out to another executor when its result is FAILED or REFUSED, breaks the contract
   (NaN costs, wrong sizes, other contract version), takes longer than ``rollout_timeout``, or when its
@@ -25,12 +26,11 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 
-from pi2_msgs.msg import ExecutorStatus, RolloutResult
-from pi2_msgs.msg import RolloutRequest as RequestMsg
+from pi2_msgs.msg import ExecutorStatus, RolloutRequestBatch, RolloutResult, RolloutResultBatch
 from pi2_ros.contract import ContractError, RequestContext, check_version, request_to_msg, result_from_msg
 from pi2_ros.core.task import RolloutRequest
 from pi2_ros.core.task import RolloutResult as CoreResult
-from pi2_ros.topics import REQUESTS, RESULTS, STATUS, STATUS_QOS, WORK_QOS
+from pi2_ros.topics import REQUEST_BATCHES, RESULT_BATCHES, RESULTS, STATUS, STATUS_QOS, WORK_QOS
 
 __all__ = ["ExecutorGone", "RosExecutorPool"]
 
@@ -67,8 +67,9 @@ class RosExecutorPool:
         heartbeat_timeout: seconds without a heartbeat after which an executor counts as dead.
         executor_wait: seconds to wait for a live executor before giving up (ExecutorGone).
         max_attempts: attempts per roll-out before the batch fails (ExecutorGone).
-        on_message: called as ``on_message(kind, message, cdr_bytes)`` with every request published and every
-            result received (the recording hook); the bytes are the ones on the wire, serialized once.
+        on_message: called as ``on_message(kind, message, cdr_bytes)`` with every request batch published
+            ("request_batch") and every result or result batch received ("result", "result_batch"): the
+            recording hook; the bytes are the ones on the wire, serialized once.
     """
 
     def __init__(
@@ -89,10 +90,13 @@ class RosExecutorPool:
         self.max_attempts = max_attempts
         self.on_message = on_message
         self.peers: dict[str, _Peer] = {}
-        self._inbox: list[tuple[RolloutResult, bytes]] = []
-        self._pub = node.create_publisher(RequestMsg, REQUESTS, WORK_QOS)
-        # Raw subscription: the pool deserializes, and the recorder gets the received bytes as they are.
+        # (kind, message, bytes, the results it holds), as received
+        self._inbox: list[tuple[str, Any, bytes, list[RolloutResult]]] = []
+        self._pub = node.create_publisher(RolloutRequestBatch, REQUEST_BATCHES, WORK_QOS)
+        # Raw subscriptions: the pool deserializes, and the recorder gets the received bytes as they are.
         node.create_subscription(RolloutResult, RESULTS, self._on_result, WORK_QOS, raw=True)
+        node.create_subscription(RolloutResultBatch, RESULT_BATCHES, self._on_result_batch, WORK_QOS,
+                                 raw=True)
         node.create_subscription(ExecutorStatus, STATUS, self._on_status, STATUS_QOS)
         # A dedicated executor: rclpy.spin_once(node) would add and remove the node on the global executor
         # at every call, which costs more than a small message's whole round trip.
@@ -100,11 +104,17 @@ class RosExecutorPool:
         self._executor.add_node(node)
         self._warned_versions: set[str] = set()
         self._open = False  # a submitted batch not collected yet
+        self._deferred: list[Callable[[], None]] = []
         self.reissues = 0
         self.served: dict[str, int] = {}  # accepted results per executor
 
     def _on_result(self, raw: bytes) -> None:
-        self._inbox.append((deserialize_message(raw, RolloutResult), raw))
+        m = deserialize_message(raw, RolloutResult)
+        self._inbox.append(("result", m, raw, [m]))
+
+    def _on_result_batch(self, raw: bytes) -> None:
+        m = deserialize_message(raw, RolloutResultBatch)
+        self._inbox.append(("result_batch", m, raw, list(m.results)))
 
     # --- executors ----------------------------------------------------------------------------------
 
@@ -156,9 +166,9 @@ class RosExecutorPool:
 
     # --- batches ------------------------------------------------------------------------------------
 
-    def _send(self, index: int, pending: _Pending, sent: list[tuple[Any, bytes]] | None = None) -> None:
-        """Publish ``pending``'s request to the least busy live executor; record it now, or, with ``sent``,
-        append it there for the caller to record once the whole batch is out."""
+    def _assign(self, index: int, pending: _Pending) -> tuple[str, Any]:
+        """Choose the least busy live executor for ``pending`` (one it has not tried, if any) and build its
+        request message; returns (executor id, message)."""
         deadline = time.monotonic() + self.executor_wait
         while True:
             live = self.live()
@@ -178,13 +188,21 @@ class RosExecutorPool:
         pending.sent_at = time.monotonic()
         self.peers[target].outstanding.add(index)
         ctx = RequestContext(**{**self.context.__dict__, "executor_id": target, "attempt": pending.attempt})
-        m = request_to_msg(pending.request, ctx)
-        raw = serialize_message(m)
-        self._pub.publish(raw)
-        if sent is not None:
-            sent.append((m, raw))
-        elif self.on_message is not None:
-            self.on_message("request", m, raw)
+        return target, request_to_msg(pending.request, ctx)
+
+    def _publish(self, assigned: list[tuple[str, Any]]) -> list[tuple[Any, bytes]]:
+        """Publish the assigned requests as one RolloutRequestBatch per executor (in first-assigned order);
+        returns (batch message, bytes) of each."""
+        by_target: dict[str, list[Any]] = {}
+        for target, m in assigned:
+            by_target.setdefault(target, []).append(m)
+        out = []
+        for msgs in by_target.values():
+            batch = RolloutRequestBatch(requests=msgs)
+            raw = serialize_message(batch)
+            self._pub.publish(raw)
+            out.append((batch, raw))
+        return out
 
     def _retry(self, index: int, pending: _Pending, reason: str) -> None:
         req = pending.request
@@ -197,7 +215,9 @@ class RosExecutorPool:
             )
         pending.attempt += 1
         self.reissues += 1
-        self._send(index, pending)
+        for batch, raw in self._publish([self._assign(index, pending)]):
+            if self.on_message is not None:
+                self.on_message("request_batch", batch, raw)
 
     def execute(self, requests: list[RolloutRequest]) -> list[CoreResult]:
         """Run ``requests`` on the executors; one valid result per request, in request order."""
@@ -212,15 +232,24 @@ class RosExecutorPool:
         if len(keys) != len(requests):
             raise ValueError("execute: requests of one batch must have distinct (update, index)")
         pending = {i: _Pending(r) for i, r in enumerate(requests)}
-        sent: list[tuple[Any, bytes]] = []
-        for i in sorted(pending):
-            self._send(i, pending[i], sent)
+        sent = self._publish([self._assign(i, pending[i]) for i in sorted(pending)])
         # Recorded after the whole batch is out, so that recording never holds back an executor's work.
         if self.on_message is not None:
             for m, raw in sent:
-                self.on_message("request", m, raw)
+                self.on_message("request_batch", m, raw)
         self._open = True
+        self.run_deferred()
         return lambda: self._collect(requests, keys, pending)
+
+    def after_next_send(self, fn: Callable[[], None]) -> None:
+        """Call ``fn`` once the next batch has been sent (work that can wait while the executors run)."""
+        self._deferred.append(fn)
+
+    def run_deferred(self) -> None:
+        """Call what :meth:`after_next_send` queued, now."""
+        deferred, self._deferred = self._deferred, []
+        for fn in deferred:
+            fn()
 
     def _collect(self, requests: list[RolloutRequest], keys: dict[tuple[int, int], int],
                  pending: dict[int, _Pending]) -> list[CoreResult]:
@@ -232,34 +261,41 @@ class RosExecutorPool:
             self._open = False
         return [r for r in results if r is not None]
 
+    def _take(self, received: list[RolloutResult], requests: list[RolloutRequest],
+              keys: dict[tuple[int, int], int], pending: dict[int, _Pending],
+              results: list[CoreResult | None], n_steps: int) -> None:
+        """Accept the received result messages that answer a pending request of this batch."""
+        for m in received:
+            if m.run_id != requests[0].run_id:
+                continue
+            i = keys.get((m.update, m.rollout))
+            if i is None or i not in pending:
+                continue  # another batch's, or a duplicate of a finished roll-out
+            p = pending[i]
+            try:
+                result = result_from_msg(m, n_steps)
+            except ContractError as exc:
+                self._retry(i, p, f"result refused: {exc}")
+                continue
+            if not result.ok:
+                if m.executor_id == p.executor_id:
+                    self._retry(i, p, f"{result.status} on {m.executor_id}: {result.message}")
+                continue
+            results[i] = result
+            self.served[m.executor_id] = self.served.get(m.executor_id, 0) + 1
+            if p.executor_id in self.peers:
+                self.peers[p.executor_id].outstanding.discard(i)
+            del pending[i]
+
     def _wait(self, requests: list[RolloutRequest], keys: dict[tuple[int, int], int],
               pending: dict[int, _Pending], results: list[CoreResult | None], n_steps: int) -> None:
         while pending:
             self._spin(0.01)
             inbox, self._inbox[:] = list(self._inbox), []
-            for m, raw in inbox:
+            for kind, received, raw, inner in inbox:
                 if self.on_message is not None:
-                    self.on_message("result", m, raw)
-                if m.run_id != requests[0].run_id:
-                    continue
-                i = keys.get((m.update, m.rollout))
-                if i is None or i not in pending:
-                    continue  # another batch's, or a duplicate of a finished roll-out
-                p = pending[i]
-                try:
-                    result = result_from_msg(m, n_steps)
-                except ContractError as exc:
-                    self._retry(i, p, f"result refused: {exc}")
-                    continue
-                if not result.ok:
-                    if m.executor_id == p.executor_id:
-                        self._retry(i, p, f"{result.status} on {m.executor_id}: {result.message}")
-                    continue
-                results[i] = result
-                self.served[m.executor_id] = self.served.get(m.executor_id, 0) + 1
-                if p.executor_id in self.peers:
-                    self.peers[p.executor_id].outstanding.discard(i)
-                del pending[i]
+                    self.on_message(kind, received, raw)
+                self._take(inner, requests, keys, pending, results, n_steps)
             now = time.monotonic()
             live = set(self.live())
             for i, p in list(pending.items()):

@@ -56,14 +56,15 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty, String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from pi2_msgs.msg import ExecutorStatus, RolloutRequest, RolloutResult
+from pi2_msgs.msg import ExecutorStatus, RolloutRequest
 from pi2_ros.contract import CONTRACT_VERSION, ContractError, accept_request, refused_result, result_to_msg
 from pi2_ros.core.dmp import DMP, DMPConfig, DMPTrajectory
 from pi2_ros.core.task import RolloutResult as CoreResult
 from pi2_ros.core.task import Task
 from pi2_ros.node_main import run_node
 from pi2_ros.parameters import Param, ParameterError, declare_all
-from pi2_ros.topics import REQUESTS, RESULTS, STATUS, STATUS_QOS, WORK_QOS
+from pi2_ros.rollout_endpoint import RolloutEndpoint
+from pi2_ros.topics import STATUS, STATUS_QOS
 from pi2_sim.tasks import TASKS, TaskCache
 
 __all__ = [
@@ -361,11 +362,11 @@ class HardwareExecutorNode(Node):
         self._seen = {"states": None, "controller": None}
         self._stopping = False
 
-        self._results = self.create_publisher(RolloutResult, RESULTS, WORK_QOS)
         self._status = self.create_publisher(ExecutorStatus, STATUS, STATUS_QOS)
         self._command = self.create_publisher(JointTrajectory, p["trajectory_topic"], COMMAND_QOS)
         self._prompt = self.create_publisher(String, "~/confirm_prompt", PROMPT_QOS)
-        self.create_subscription(RolloutRequest, REQUESTS, self._on_request, WORK_QOS)
+        # Requests arrive single or batched; each result goes out alone when its movement is done.
+        self._results = RolloutEndpoint(self, self._on_request)
         self.create_subscription(JointState, p["joint_states_topic"], self._on_joint_state, JOINT_STATE_QOS)
         self.create_subscription(Empty, "~/abort", lambda _m: self.abort("abort on ~/abort"), OPERATOR_QOS)
         if p["abort_topic"]:
@@ -470,6 +471,7 @@ class HardwareExecutorNode(Node):
             self.get_logger().warning("confirmation ignored: no roll-out is waiting for one")
 
     def _on_request(self, m: RolloutRequest) -> None:
+        """Queue a request meant for this executor (its result is published when it has run)."""
         if m.executor_id and m.executor_id != self.executor_id:
             return
         try:

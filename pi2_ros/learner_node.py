@@ -19,6 +19,7 @@ from typing import Any
 import yaml
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.serialization import serialize_message
 
 from pi2_msgs.msg import PolicyUpdate, RunInfo
 from pi2_ros.contract import CONTRACT_VERSION, RequestContext
@@ -29,7 +30,16 @@ from pi2_ros.executor_pool import ExecutorGone, RosExecutorPool
 from pi2_ros.node_main import run_node
 from pi2_ros.parameters import Param, ParameterError, declare_all
 from pi2_ros.run_config import RunConfig, build_learner
-from pi2_ros.topics import LATCHED_QOS, REQUESTS, RESULTS, RUN_INFO, UPDATES, UPDATES_QOS
+from pi2_ros.topics import (
+    LATCHED_QOS,
+    REQUEST_BATCHES,
+    REQUESTS,
+    RESULT_BATCHES,
+    RESULTS,
+    RUN_INFO,
+    UPDATES,
+    UPDATES_QOS,
+)
 from pi2_sim.tasks import TASKS, make_task
 
 PARAMS = [
@@ -128,7 +138,8 @@ def _couple(exploration: ExplorationConfig, task_name: str, task_params: dict[st
     return dataclasses.replace(exploration, coupled_to=list(source), coupling_sign=list(sign))
 
 
-_KIND_TOPICS = {"request": REQUESTS, "result": RESULTS, "update": UPDATES}
+_KIND_TOPICS = {"request": REQUESTS, "result": RESULTS, "request_batch": REQUEST_BATCHES,
+                "result_batch": RESULT_BATCHES, "update": UPDATES}
 
 
 def versions_yaml() -> str:
@@ -145,13 +156,32 @@ def versions_yaml() -> str:
 
 
 class _Publish(Callback):
-    """Publishes every update on /pi2/policy_updates and logs progress."""
+    """Publishes every update on /pi2/policy_updates and logs progress.
+
+    The update is published (and recorded and logged) right after the next roll-outs have been sent, not
+    before: the executors are then busy, so publishing costs no training time (the message is built at once,
+    its wall_time is when the update ended).
+    """
 
     def __init__(self, node: LearnerNode) -> None:
         self.node = node
         self.started = time.monotonic()  # reset when training starts (after waiting for executors)
 
     def on_update(self, learner: Learner, info: UpdateInfo) -> None:
+        self.node.pool.run_deferred()  # the previous update's, if no roll-outs were sent since
+        m, line = self._message(learner, info)
+        self.node.pool.after_next_send(lambda: self._publish(m, line))
+
+    def on_end(self, learner: Learner) -> None:
+        self.node.pool.run_deferred()
+
+    def _publish(self, m: PolicyUpdate, line: str) -> None:
+        raw = serialize_message(m)
+        self.node.updates_pub.publish(raw)
+        self.node.on_message("update", m, raw)
+        self.node.get_logger().info(line)
+
+    def _message(self, learner: Learner, info: UpdateInfo) -> tuple[PolicyUpdate, str]:
         elapsed = time.monotonic() - self.started
         d, b = info.theta.shape
         m = PolicyUpdate(
@@ -166,12 +196,9 @@ class _Publish(Callback):
             names = sorted(info.eval_result.measurements)
             m.measurement_names = names
             m.measurement_values = [float(info.eval_result.measurements[k]) for k in names]
-        self.node.updates_pub.publish(m)
-        self.node.on_message("update", m)
-        self.node.get_logger().info(
-            f"update {info.update + 1}/{learner.config.n_updates}: noiseless cost {m.noiseless_cost:.6g}, "
-            f"{info.n_rollouts / max(elapsed, 1e-9):.1f} roll-outs/s"
-        )
+        line = (f"update {info.update + 1}/{learner.config.n_updates}: noiseless cost "
+                f"{m.noiseless_cost:.6g}, {info.n_rollouts / max(elapsed, 1e-9):.1f} roll-outs/s")
+        return m, line
 
 
 class LearnerNode(Node):
@@ -214,7 +241,7 @@ class LearnerNode(Node):
         CDR bytes when the caller has them (then nothing is serialized twice)."""
         if self.recorder is not None:
             self.recorder.record(_KIND_TOPICS[kind], m, data)
-            if kind != "request":
+            if kind not in ("request", "request_batch"):
                 self.recorder.end_trial()  # durable now: a crash loses at most the trial in flight
 
     def close(self) -> None:
@@ -255,6 +282,7 @@ class LearnerNode(Node):
         try:
             curve = self.learner.learn()
         except ExecutorGone as exc:
+            self.pool.run_deferred()  # the last finished update is published and recorded all the same
             log.error(f"training failed: {exc}")
             return 1
         wall = time.monotonic() - t0

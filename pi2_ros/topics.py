@@ -1,5 +1,9 @@
 """Topic names and QoS of the learner/executor contract (documented in msg_defs/README.md).
 
+The learner sends its roll-outs as one RolloutRequestBatch per executor (REQUEST_BATCHES), executors answer a
+batch with one RolloutResultBatch (RESULT_BATCHES) and a single request (REQUESTS, e.g. ``pi2 replay
+--rerun``) with a single result (RESULTS); the learner takes results from both.
+
 Requests, results and policy updates must not be lost: RELIABLE + KEEP_ALL (KEEP_LAST 10 was measured to
 drop most of a burst). Policy updates are also TRANSIENT_LOCAL: a plotter or recorder that joins a run late
 (and asks for TRANSIENT_LOCAL) still gets every update so far. Executor heartbeats are periodic and only the
@@ -10,6 +14,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 REQUESTS = "/pi2/rollout_requests"
 RESULTS = "/pi2/rollout_results"
+REQUEST_BATCHES = "/pi2/rollout_request_batches"
+RESULT_BATCHES = "/pi2/rollout_result_batches"
 STATUS = "/pi2/executors"
 UPDATES = "/pi2/policy_updates"
 RUN_INFO = "/pi2/run_info"

@@ -19,7 +19,8 @@ from pi2_ros.contract import CONTRACT_VERSION, ContractError, accept_request, re
 from pi2_ros.core.task import run_rollout
 from pi2_ros.node_main import run_node
 from pi2_ros.parameters import Param, declare_all
-from pi2_ros.topics import REQUESTS, RESULTS, STATUS, STATUS_QOS, WORK_QOS
+from pi2_ros.rollout_endpoint import RolloutEndpoint
+from pi2_ros.topics import STATUS, STATUS_QOS
 from pi2_sim.tasks import TaskCache
 
 PARAMS = [
@@ -39,9 +40,8 @@ class SimExecutorNode(Node):
         self.heartbeat_period = p["heartbeat_period"]
         self._task_for = TaskCache()
         self._done = 0
-        self._results = self.create_publisher(RolloutResult, RESULTS, WORK_QOS)
         self._status = self.create_publisher(ExecutorStatus, STATUS, STATUS_QOS)
-        self.create_subscription(RolloutRequest, REQUESTS, self._on_request, WORK_QOS)
+        RolloutEndpoint(self, self._serve)
         self.create_timer(self.heartbeat_period, self._announce)
         self._announce()
         self.get_logger().info(f"executor {self.executor_id} ready for tasks {self.tasks}")
@@ -54,20 +54,20 @@ class SimExecutorNode(Node):
             stamp=self.get_clock().now().to_msg(),
         ))
 
-    def _on_request(self, m: RolloutRequest) -> None:
+    def _serve(self, m: RolloutRequest) -> RolloutResult | None:
+        """Run one request meant for this executor (a refused result for a malformed one)."""
         if m.executor_id and m.executor_id != self.executor_id:
-            return
+            return None
         t0 = time.perf_counter()
         try:
             request, context, task = accept_request(m, self.tasks, self._task_for)
         except ContractError as exc:
             self.get_logger().warning(f"refused roll-out {m.update}/{m.rollout} of run {m.run_id!r}: {exc}")
-            self._results.publish(refused_result(m, self.executor_id, str(exc)))
-            return
+            return refused_result(m, self.executor_id, str(exc))
         result = run_rollout(task, request, keep_trajectory=context.return_trajectory)
         self._done += 1
         elapsed = time.perf_counter() - t0
-        self._results.publish(result_to_msg(result, self.executor_id, context.attempt, elapsed))
+        return result_to_msg(result, self.executor_id, context.attempt, elapsed)
 
 
 DESCRIPTION_ARM = "Executor node for the planar multi-DOF via-point arm (numpy kinematics)."

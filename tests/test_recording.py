@@ -16,14 +16,21 @@ import yaml
 
 pytest.importorskip("rclpy")
 
-from pi2_msgs.msg import PolicyUpdate, RolloutRequest, RolloutResult, RunInfo
+from pi2_msgs.msg import (
+    PolicyUpdate,
+    RolloutRequest,
+    RolloutRequestBatch,
+    RolloutResult,
+    RolloutResultBatch,
+    RunInfo,
+)
 from pi2_ros.contract import CONTRACT_VERSION, RequestContext, request_to_msg, result_to_msg
 from pi2_ros.core.task import RolloutRequest as CoreRequest
 from pi2_ros.core.task import run_rollout
 from pi2_ros.recording.reader import BagError, open_bag
 from pi2_ros.recording.recorder import BagExistsError, BagRecorder
 from pi2_ros.run_config import RunConfig
-from pi2_ros.topics import REQUESTS, RESULTS, RUN_INFO, UPDATES
+from pi2_ros.topics import REQUEST_BATCHES, REQUESTS, RESULT_BATCHES, RESULTS, RUN_INFO, UPDATES
 from pi2_sim.tasks import make_task
 
 REPO = Path(__file__).resolve().parent.parent
@@ -52,6 +59,10 @@ def sample_messages(n_updates: int = 3) -> list[tuple[str, object]]:
         out.append((UPDATES, PolicyUpdate(
             contract_version=CONTRACT_VERSION, run_id="rec-test", update=u, algorithm="pi2", n_dofs=2,
             n_bases=cfg.n_bases, theta=theta.reshape(-1), rollout_costs=[1.0, 2.0], noiseless_cost=10.0 - u)))
+    # the learner's own traffic: one batch per executor and update, answered by one result batch
+    batch = [m for t, m in out if t == REQUESTS][-2:]
+    out.append((REQUEST_BATCHES, RolloutRequestBatch(requests=batch)))
+    out.append((RESULT_BATCHES, RolloutResultBatch(results=[m for t, m in out if t == RESULTS][-2:])))
     return out
 
 
@@ -87,13 +98,18 @@ def test_bag_is_rosbag2_mcap_and_an_independent_reader_gets_every_message_back(t
         assert tm["type_description_hash"] == rosidl["type_hashes"][0]["hash_string"], name
 
     classes = {"pi2_msgs/msg/RunInfo": RunInfo, "pi2_msgs/msg/RolloutRequest": RolloutRequest,
-               "pi2_msgs/msg/RolloutResult": RolloutResult, "pi2_msgs/msg/PolicyUpdate": PolicyUpdate}
+               "pi2_msgs/msg/RolloutResult": RolloutResult, "pi2_msgs/msg/PolicyUpdate": PolicyUpdate,
+               "pi2_msgs/msg/RolloutRequestBatch": RolloutRequestBatch,
+               "pi2_msgs/msg/RolloutResultBatch": RolloutResultBatch}
     with (bag / "run1.mcap").open("rb") as f:
         reader = make_reader(f)
         header = reader.get_header()
         assert header.profile == "ros2"
         summary = reader.get_summary()
         assert {s.encoding for s in summary.schemas.values()} == {"ros2msg"}
+        # a batch's schema carries the definitions it nests, as ros2msg readers (Foxglove) expect
+        nested = next(s.data.decode() for s in summary.schemas.values() if s.name.endswith("RequestBatch"))
+        assert "MSG: pi2_msgs/RolloutRequest" in nested and "MSG: pi2_msgs/DmpDefinition" in nested
         assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
         assert all("offered_qos_profiles" in c.metadata for c in summary.channels.values())
         got = [(channel.topic, deserialize_message(message.data, classes[schema.name]))

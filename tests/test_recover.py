@@ -22,7 +22,7 @@ from pi2_ros.recording.reader import BagError, open_bag
 from pi2_ros.recording.recorder import BagRecorder
 from pi2_ros.recording.recover import recover
 from pi2_ros.recording.run import load_run
-from pi2_ros.topics import REQUESTS
+from pi2_ros.topics import REQUESTS, RESULT_BATCHES, RESULTS, UPDATES
 
 
 def executor(tmp_path: Path, name: str = "ex0") -> NodeProcess:
@@ -100,7 +100,8 @@ def test_killed_learner_loses_at_most_the_trial_in_flight(tmp_path, capsys):
     assert max(u for u, _ in accepted) <= n + 1, (n, sorted(k for k in accepted if k[0] >= n))
     with open_bag(bag) as b:
         last_topic = list(b.raw())[-1].topic
-    assert last_topic != REQUESTS  # the bag ends at a trial boundary (end_trial after a result / update)
+    # the bag ends at a trial boundary (end_trial after a result / result batch / update)
+    assert last_topic in (RESULTS, RESULT_BATCHES, UPDATES), last_topic
     kept = int(out.split("kept ")[1].split(" ")[0])
     assert kept == sum(t.count for t in run.topics.values())
 

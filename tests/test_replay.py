@@ -17,7 +17,7 @@ from test_recover import executor, learner, shm_clean, shm_segments
 from pi2_ros.processes import NodeProcess
 from pi2_ros.recording.reader import open_bag
 from pi2_ros.recording.recorder import BagRecorder
-from pi2_ros.topics import RESULTS, UPDATES
+from pi2_ros.topics import RESULT_BATCHES, RESULTS, UPDATES
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -51,7 +51,9 @@ def test_rerun_reports_a_cost_that_does_not_match(ros_bag, tmp_path, capsys):
 
     with open_bag(ros_bag) as bag:
         messages = [(t, m) for t, _, m in bag.messages()]
-    changed = next(m for t, m in messages if t == RESULTS and m.rollout == 2 and m.update == 1)
+    # the learner receives results in batches (one per executor and update): change one roll-out in one
+    changed = next(r for t, m in messages if t == RESULT_BATCHES for r in m.results
+                   if r.rollout == 2 and r.update == 1)
     changed.state_costs[7] += 1e-9
     with BagRecorder(tmp_path / "tampered") as rec:
         for t, m in messages:

@@ -14,14 +14,28 @@ rclpy = pytest.importorskip("rclpy")
 from rclpy.node import Node  # noqa: E402
 from rosprocs import start_executor, start_learner  # noqa: E402
 
-from pi2_msgs.msg import PolicyUpdate, RolloutRequest, RolloutResult  # noqa: E402
+from pi2_msgs.msg import (  # noqa: E402
+    PolicyUpdate,
+    RolloutRequest,
+    RolloutRequestBatch,
+    RolloutResult,
+    RolloutResultBatch,
+)
 from pi2_ros.contract import CONTRACT_VERSION, RequestContext, request_to_msg  # noqa: E402
 from pi2_ros.core.executors import SerialExecutor  # noqa: E402
 from pi2_ros.core.task import RolloutRequest as CoreRequest  # noqa: E402
 from pi2_ros.learner_node import default_parameters, run_config_from_parameters  # noqa: E402
 from pi2_ros.processes import NodeProcess  # noqa: E402
 from pi2_ros.run_config import build_learner  # noqa: E402
-from pi2_ros.topics import REQUESTS, RESULTS, UPDATES, UPDATES_QOS, WORK_QOS  # noqa: E402
+from pi2_ros.topics import (  # noqa: E402
+    REQUEST_BATCHES,
+    REQUESTS,
+    RESULT_BATCHES,
+    RESULTS,
+    UPDATES,
+    UPDATES_QOS,
+    WORK_QOS,
+)
 from pi2_sim.tasks import make_task  # noqa: E402
 
 NODES = Path(__file__).parent / "nodes"
@@ -50,6 +64,19 @@ class Watcher:
         self.node.create_subscription(PolicyUpdate, UPDATES, self.updates.append, UPDATES_QOS)
         self.node.create_subscription(RolloutRequest, REQUESTS, self.requests.append, WORK_QOS)
         self.node.create_subscription(RolloutResult, RESULTS, self.results.append, WORK_QOS)
+        # the learner sends batches, executors answer them with batches: every roll-out is one entry here
+        self.request_batches: list[RolloutRequestBatch] = []
+        self.result_batches: list[RolloutResultBatch] = []
+        self.node.create_subscription(RolloutRequestBatch, REQUEST_BATCHES, self._on_request_batch, WORK_QOS)
+        self.node.create_subscription(RolloutResultBatch, RESULT_BATCHES, self._on_result_batch, WORK_QOS)
+
+    def _on_request_batch(self, m: RolloutRequestBatch) -> None:
+        self.request_batches.append(m)
+        self.requests.extend(m.requests)
+
+    def _on_result_batch(self, m: RolloutResultBatch) -> None:
+        self.result_batches.append(m)
+        self.results.extend(m.results)
 
     def spin_until(self, condition, timeout: float, what: str, procs=()) -> None:
         deadline = time.monotonic() + timeout
@@ -108,6 +135,13 @@ def test_training_over_ros_with_two_executors_equals_in_process(tmp_path, watche
     assert "done: 8 updates" in out
     served = out.split("roll-outs per executor ")[1].splitlines()[0]
     assert "'arm_a'" in served and "'arm_b'" in served, f"roll-outs not spread over both executors: {served}"
+    # One request batch per executor and update (5 new + 1 evaluation = 3 + 3), answered by one result batch.
+    for batch in watcher.request_batches[1:]:
+        assert len({m.executor_id for m in batch.requests}) == 1
+    # (first: the initial evaluation with the first update's 10 roll-outs; last: the final evaluation)
+    sizes = [len(b.requests) for b in watcher.request_batches]
+    assert sorted(sizes[:2]) == [5, 6] and set(sizes[2:-1]) == {3} and sizes[-1] == 1, sizes
+    # (that executors answer a batch with one result batch is in the learner's bags: test_replay.py)
 
 
 def test_executor_killed_mid_update_changes_nothing(after_sigkill, tmp_path, watcher, procs):
@@ -118,13 +152,10 @@ def test_executor_killed_mid_update_changes_nothing(after_sigkill, tmp_path, wat
     a, b = start_executor(tmp_path, "arm_a"), start_executor(tmp_path, "arm_b")
     procs += [a, b]
     watcher.spin_until(lambda: len(watcher.updates) >= 2, 60, "two updates", procs)
-    # Freeze A so that the next update's roll-outs sent to it are certainly outstanding, then kill it.
+    # Freeze A: the roll-outs it holds (or is sent next, while it still counts as live) stay outstanding
+    # until its heartbeats are missed and the learner reissues them; then kill it.
     a.signal_group(signal.SIGSTOP)
-    sent_before = len(watcher.requests)
-    watcher.spin_until(
-        lambda: any(r.executor_id == "arm_a" for r in watcher.requests[sent_before:]), 30,
-        "a roll-out sent to the frozen executor", procs,
-    )
+    assert learner.wait_for_output("reissuing", 60), learner.output()
     a.kill()
     assert _wait_learner(watcher, learner, procs) == 0, learner.output()
     curve, _ = in_process_curve(**params)
@@ -202,6 +233,15 @@ def test_malformed_requests_are_refused_with_reasons_and_the_executor_keeps_serv
         assert reason in r.message, (index, r.message)
     assert by_index[6].status == RolloutResult.STATUS_OK
     assert len(by_index[6].state_costs) == n
+    # a batch is answered by one result batch, a refusal and a result in request order
+    batch_pub = watcher.node.create_publisher(RolloutRequestBatch, REQUEST_BATCHES, WORK_QOS)
+    watcher.spin_until(lambda: batch_pub.get_subscription_count() >= 1 and watcher.matched(RESULT_BATCHES),
+                       30, "the executor's batch topics", procs)
+    batch_pub.publish(RolloutRequestBatch(requests=[request(7, task="juggling"), request(8)]))
+    watcher.spin_until(lambda: watcher.result_batches, 30, "a result batch", procs)
+    (answer,) = watcher.result_batches
+    assert [(r.rollout, r.status) for r in answer.results] == [
+        (7, RolloutResult.STATUS_REFUSED), (8, RolloutResult.STATUS_OK)]
 
 
 @pytest.mark.parametrize(

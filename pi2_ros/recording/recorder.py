@@ -27,7 +27,7 @@ __all__ = ["BagExistsError", "BagRecorder"]
 
 #: Types whose definitions are loaded when the bag is created (others are loaded when first recorded).
 PRELOAD = ("pi2_msgs/msg/RunInfo", "pi2_msgs/msg/RolloutRequest", "pi2_msgs/msg/RolloutResult",
-           "pi2_msgs/msg/PolicyUpdate")
+           "pi2_msgs/msg/RolloutRequestBatch", "pi2_msgs/msg/RolloutResultBatch", "pi2_msgs/msg/PolicyUpdate")
 
 
 class BagExistsError(ParameterError):

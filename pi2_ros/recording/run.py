@@ -21,7 +21,11 @@ __all__ = ["RecordedRun", "load_run"]
 
 REQUESTS = "/pi2/rollout_requests"
 RESULTS = "/pi2/rollout_results"
+REQUEST_BATCHES = "/pi2/rollout_request_batches"
+RESULT_BATCHES = "/pi2/rollout_result_batches"
 UPDATES = "/pi2/policy_updates"
+# A roll-out's request or result travels alone or in a batch; either way it is one entry of the run's lists.
+_BATCHES = {REQUESTS: REQUEST_BATCHES, RESULTS: RESULT_BATCHES}
 
 
 @dataclass
@@ -32,7 +36,8 @@ class RecordedRun:
         path: the bag folder; topics: topic -> TopicSummary; duration_s, custom_data: from the bag.
         run_info: the RunInfo message; config: the RunConfig it describes; versions: its versions_yaml.
         updates: PolicyUpdate messages in recorded order.
-        requests: RolloutRequest messages in recorded order; results: RolloutResult messages in order.
+        requests: RolloutRequest messages in recorded order; results: RolloutResult messages in order
+            (those of a batch message in their place in it).
     """
 
     path: Path
@@ -88,7 +93,8 @@ class RecordedRun:
 
 
 def load_run(path: Path | str, topics: tuple[str, ...] = (REQUESTS, RESULTS, UPDATES)) -> RecordedRun:
-    """Read the run recorded in the bag at ``path`` (only the messages of ``topics``).
+    """Read the run recorded in the bag at ``path`` (only the messages of ``topics``; asking for the request
+    or result topic includes its batch topic).
 
     Raises:
         BagError: the bag cannot be read, or its RunInfo's configuration is not a valid RunConfig.
@@ -112,7 +118,14 @@ def load_run(path: Path | str, topics: tuple[str, ...] = (REQUESTS, RESULTS, UPD
 
 
 def _collect(bag: Bag, run: RecordedRun, topics: tuple[str, ...]) -> None:
-    lists = {REQUESTS: run.requests, RESULTS: run.results, UPDATES: run.updates}
-    wanted = [t for t in topics if t in bag.topics]
+    lists = {REQUESTS: run.requests, RESULTS: run.results, UPDATES: run.updates,
+             REQUEST_BATCHES: run.requests, RESULT_BATCHES: run.results}
+    asked = set(topics) | {_BATCHES[t] for t in topics if t in _BATCHES}
+    wanted = [t for t in lists if t in asked and t in bag.topics]
     for topic, _, message in bag.messages(wanted):
-        lists[topic].append(message)
+        if topic == REQUEST_BATCHES:
+            run.requests.extend(message.requests)
+        elif topic == RESULT_BATCHES:
+            run.results.extend(message.results)
+        else:
+            lists[topic].append(message)

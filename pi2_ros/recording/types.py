@@ -133,5 +133,6 @@ def topic_qos(topic: str) -> Any:
     from pi2_ros import topics as t
 
     updates = getattr(t, "UPDATES_QOS", t.WORK_QOS)  # policy updates got a QoS of their own (latched)
-    return {t.REQUESTS: t.WORK_QOS, t.RESULTS: t.WORK_QOS, t.UPDATES: updates, t.RUN_INFO: t.LATCHED_QOS,
+    return {t.REQUESTS: t.WORK_QOS, t.RESULTS: t.WORK_QOS, t.REQUEST_BATCHES: t.WORK_QOS,
+            t.RESULT_BATCHES: t.WORK_QOS, t.UPDATES: updates, t.RUN_INFO: t.LATCHED_QOS,
             t.STATUS: t.STATUS_QOS}.get(topic)
