@@ -33,9 +33,10 @@ CASES = [("viapoint", {"n_dofs": 10}), ("viapoint", {"n_dofs": 50}), ("dog", {})
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", type=Path, help="write the figures here")
-    parser.add_argument("--updates", type=int, default=30, help="updates per via-point training run")
+    parser.add_argument("--updates", type=int, default=100, help="updates per via-point training run")
     parser.add_argument("--dog-updates", type=int, default=12, help="updates per dog training run")
     parser.add_argument("--round-trips", type=int, default=200, help="bare round trips per message size")
+    parser.add_argument("--repeats", type=int, default=3, help="repeats of every measurement of a case")
     parser.add_argument(
         "--cases",
         nargs="+",
@@ -264,6 +265,37 @@ def over_ros(case: tuple[str, dict], updates: int, executors: int, log_dir: Path
         context.try_shutdown()
 
 
+def _measure(name: str, case: tuple[str, dict], updates: int, round_trips: int,
+             log_dir: Path) -> dict[str, Any]:
+    """One repeat of every measurement of a case, in a row (so that a drift of the machine hits all alike)."""
+    per_update_rollouts = 6  # 5 new (after the first update: 5 reused) + 1 noiseless evaluation
+    row: dict[str, Any] = {"floor": floor(case, round_trips)}
+    row["in_process_s_per_update"] = in_process(case, updates, 1)
+    if case[0] == "dog":
+        row["in_process_2_workers_s_per_update"] = in_process(case, updates, 2)
+    for n in (1, 2):
+        row[f"ros_{n}_executors_s_per_update"] = over_ros(case, updates, n, log_dir)
+    ros_cost = (row["ros_1_executors_s_per_update"] - row["in_process_s_per_update"]) / per_update_rollouts
+    row["ros_cost_ms_per_rollout"] = 1e3 * ros_cost
+    row["ros_cost_over_floor"] = row["ros_cost_ms_per_rollout"] / row["floor"]["round_trip_ms_median"]
+    row["ros_1_over_in_process"] = row["ros_1_executors_s_per_update"] / row["in_process_s_per_update"]
+    row["ros_2_over_1_rollouts_per_s"] = (row["ros_1_executors_s_per_update"]
+                                          / row["ros_2_executors_s_per_update"])
+    f = row["floor"]
+    print(
+        f"{name}: request {f['request_bytes']} B, floor round trip {f['round_trip_ms_median']:.2f} ms "
+        f"(burst {f['burst_ms_per_message']:.2f} ms/msg); per update: in-process "
+        f"{1e3 * row['in_process_s_per_update']:.1f} ms, ROS 1 exec "
+        f"{1e3 * row['ros_1_executors_s_per_update']:.1f} ms, 2 exec "
+        f"{1e3 * row['ros_2_executors_s_per_update']:.1f} ms; ROS cost "
+        f"{row['ros_cost_ms_per_rollout']:.2f} ms/roll-out = {row['ros_cost_over_floor']:.2f}x floor; "
+        f"ROS 1 exec / in-process {row['ros_1_over_in_process']:.3f}; "
+        f"2 vs 1 executors {row['ros_2_over_1_rollouts_per_s']:.2f}x",
+        flush=True,
+    )
+    return row
+
+
 def run(args: argparse.Namespace) -> int:
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
@@ -274,34 +306,22 @@ def run(args: argparse.Namespace) -> int:
     for name in args.cases:
         case = names[name]
         updates = args.dog_updates if case[0] == "dog" else args.updates
-        per_update_rollouts = 6  # 5 new (after the first update: 5 reused) + 1 noiseless evaluation
-        row: dict[str, Any] = {"case": name, "updates": updates}
-        row["floor"] = floor(case, args.round_trips)
-        row["in_process_s_per_update"] = in_process(case, updates, 1)
-        if case[0] == "dog":
-            row["in_process_2_workers_s_per_update"] = in_process(case, updates, 2)
-        for n in (1, 2):
-            row[f"ros_{n}_executors_s_per_update"] = over_ros(case, updates, n, log_dir)
-        ros_cost = (
-            row["ros_1_executors_s_per_update"] - row["in_process_s_per_update"]
-        ) / per_update_rollouts
-        row["ros_cost_ms_per_rollout"] = 1e3 * ros_cost
-        row["ros_cost_over_floor"] = row["ros_cost_ms_per_rollout"] / row["floor"]["round_trip_ms_median"]
-        row["ros_2_over_1_rollouts_per_s"] = (
-            row["ros_1_executors_s_per_update"] / row["ros_2_executors_s_per_update"]
-        )
+        repeats = [_measure(name, case, updates, args.round_trips, log_dir) for _ in range(args.repeats)]
+        row: dict[str, Any] = {"case": name, "updates": updates, "repeats": repeats}
+        for key in ("in_process_s_per_update", "ros_1_executors_s_per_update", "ros_2_executors_s_per_update",
+                    "ros_cost_ms_per_rollout", "ros_cost_over_floor", "ros_1_over_in_process",
+                    "ros_2_over_1_rollouts_per_s"):
+            row[key] = float(np.median([r[key] for r in repeats]))
+        floors = [r["floor"]["round_trip_ms_median"] for r in repeats]
+        row["floor_round_trip_ms_median"] = float(np.median(floors))
         results.append(row)
-        f = row["floor"]
-        print(
-            f"{name}: request {f['request_bytes']} B, floor round trip {f['round_trip_ms_median']:.2f} ms "
-            f"(burst {f['burst_ms_per_message']:.2f} ms/msg); per update: in-process "
-            f"{1e3 * row['in_process_s_per_update']:.1f} ms, ROS 1 exec "
-            f"{1e3 * row['ros_1_executors_s_per_update']:.1f} ms, 2 exec "
-            f"{1e3 * row['ros_2_executors_s_per_update']:.1f} ms; ROS cost "
-            f"{row['ros_cost_ms_per_rollout']:.2f} ms/roll-out = {row['ros_cost_over_floor']:.2f}x floor; "
-            f"2 vs 1 executors {row['ros_2_over_1_rollouts_per_s']:.2f}x",
-            flush=True,
-        )
+    print("\nmedian over repeats (targets: ROS cost <= 1.5x floor for the arm; dog: ROS 1 exec within 5 % of"
+          " in-process, 2 exec >= 1.6x the roll-outs/s of 1):")
+    for row in results:
+        print(f"  {row['case']:<11} floor {row['floor_round_trip_ms_median']:.2f} ms, ROS cost "
+              f"{row['ros_cost_ms_per_rollout']:.2f} ms/roll-out = {row['ros_cost_over_floor']:.2f}x floor, "
+              f"ROS 1 exec / in-process {row['ros_1_over_in_process']:.3f}, "
+              f"2 vs 1 executors {row['ros_2_over_1_rollouts_per_s']:.2f}x")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"results": results}, indent=2))
