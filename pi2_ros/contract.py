@@ -209,6 +209,12 @@ def request_to_msg(request: RolloutRequest, context: RequestContext) -> msg.Roll
         starts, values = np.zeros(0, dtype=np.int64), np.zeros((0, *theta.shape))
     else:
         starts, values = compress_noise(eps)
+    flat = values.reshape(-1)
+    indices = np.flatnonzero(flat)
+    if 2 * indices.size < flat.size:  # sparse: fewer than half non-zero (the paper's noise: 1 in n_bases)
+        flat = flat[indices]
+    else:
+        indices = indices[:0]
     return msg.RolloutRequest(
         contract_version=CONTRACT_VERSION,
         run_id=request.run_id,
@@ -224,7 +230,8 @@ def request_to_msg(request: RolloutRequest, context: RequestContext) -> msg.Roll
         dmp=_dmp_msg(context),
         theta=_f64(theta),
         noise_start_steps=_u32(starts),
-        noise=_f64(values),
+        noise=_f64(flat),
+        noise_indices=_u32(indices),
         return_trajectory=bool(context.return_trajectory),
     )
 
@@ -251,10 +258,21 @@ def request_from_msg(m: msg.RolloutRequest) -> tuple[RolloutRequest, RequestCont
     theta = _finite(f"{where}: theta", theta.reshape(n_dofs, n_bases))
     starts = np.asarray(m.noise_start_steps, dtype=np.int64)
     values = np.asarray(m.noise, dtype=float)
-    if values.size != starts.size * n_dofs * n_bases:
+    size = starts.size * n_dofs * n_bases
+    indices = np.asarray(m.noise_indices, dtype=np.int64)
+    if indices.size:
+        if values.size != indices.size:
+            raise ContractError(f"{where}: noise has {values.size} values for {indices.size} noise_indices")
+        if np.any(np.diff(indices) <= 0) or indices[0] < 0 or indices[-1] >= size:
+            raise ContractError(f"{where}: noise_indices must be strictly increasing and < {starts.size} "
+                                f"segments * n_dofs * n_bases = {size}")
+        dense = np.zeros(size)
+        dense[indices] = _finite(f"{where}: noise", values)
+        values = dense
+    if values.size != size:
         raise ContractError(
             f"{where}: noise has {values.size} values, expected {starts.size} segments * n_dofs * n_bases"
-            f" = {starts.size * n_dofs * n_bases}"
+            f" = {size}"
         )
     if starts.size == 0:
         eps = np.zeros((n_steps, n_dofs, n_bases))

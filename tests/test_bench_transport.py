@@ -18,7 +18,7 @@ def test_transport_bench_measures_floor_in_process_and_ros_and_writes_json(tmp_p
     (row,) = json.loads(out.read_text())["results"]
     assert row["case"] == "viapoint10" and len(row["repeats"]) == 2
     for r in row["repeats"]:
-        assert r["floor"]["request_bytes"] > 9000 and r["floor"]["round_trip_ms_median"] > 0
+        assert r["floor"]["request_bytes"] > 1000 and r["floor"]["round_trip_ms_median"] > 0
         assert r["in_process_s_per_update"] > 0 and r["ros_1_executors_s_per_update"] > 0
         assert r["ros_2_executors_s_per_update"] > 0
     for key in ("ros_cost_over_floor", "ros_1_over_in_process", "ros_2_over_1_rollouts_per_s"):

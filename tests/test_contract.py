@@ -45,3 +45,43 @@ def test_a_bad_definition_is_refused_after_good_ones_were_cached(field, value, r
     with pytest.raises(ContractError, match=reason):
         accept_request(_request(task, 3, **{field: value}), ["viapoint"], tasks)
     accept_request(_request(task, 4), ["viapoint"], tasks)  # and the good one still passes
+
+
+@pytest.mark.parametrize(("kind", "sparse"), [("most_active", True), ("gaussian", False)])
+def test_noise_travels_sparse_when_mostly_zero_and_comes_back_bit_for_bit(kind, sparse):
+    from pi2_ros.contract import request_from_msg
+    from pi2_ros.core.exploration import ExplorationConfig, make_exploration
+
+    task = make_task("viapoint", {"n_dofs": 4})
+    eps = make_exploration(ExplorationConfig(kind=kind, sigma=3.0), task.activations(), 4).sample(
+        np.random.default_rng(2), 1, 0)[0]
+    ctx = RequestContext(task="viapoint", task_params={"n_dofs": 4}, dmp=task.dmp(), start=task.start,
+                         goal=task.goal)
+    m = request_to_msg(RolloutRequest("run", 0, 0, task.initial_theta(), eps), ctx)
+    assert (len(m.noise_indices) > 0) is sparse
+    if sparse:  # one basis per DOF and segment: 4 of every 40 values
+        assert len(m.noise) == len(m.noise_indices) == len(m.noise_start_steps) * 4
+    back, _ = request_from_msg(m)
+    assert np.array_equal(back.eps, eps)
+
+
+@pytest.mark.parametrize(
+    ("change", "reason"),
+    [(lambda m: m.noise_indices.pop(), "noise has 40 values for 39 noise_indices"),
+     (lambda m: m.noise_indices.__setitem__(0, m.noise_indices[1]), "strictly increasing"),
+     (lambda m: m.noise_indices.__setitem__(-1, 10**6), r"< 10 segments \* n_dofs \* n_bases = 400"),
+     (lambda m: m.noise.__setitem__(3, float("nan")), "noise holds a non-finite value")],
+)
+def test_malformed_sparse_noise_is_refused_naming_the_field(change, reason):
+    from pi2_ros.contract import request_from_msg
+    from pi2_ros.core.exploration import ExplorationConfig, make_exploration
+
+    task = make_task("viapoint", {"n_dofs": 4})
+    eps = make_exploration(ExplorationConfig(sigma=3.0), task.activations(), 4).sample(
+        np.random.default_rng(2), 1, 0)[0]
+    ctx = RequestContext(task="viapoint", task_params={"n_dofs": 4}, dmp=task.dmp(), start=task.start,
+                         goal=task.goal)
+    m = request_to_msg(RolloutRequest("run", 0, 0, task.initial_theta(), eps), ctx)
+    change(m)
+    with pytest.raises(ContractError, match=reason):
+        request_from_msg(m)

@@ -23,6 +23,11 @@ float64[] theta          # n_dofs * n_bases, row-major (dof, basis)
 # Per-step Gaussian noise is N segments; the paper's most-active-basis noise is n_bases segments.
 # No segments = a noiseless roll-out.
 uint32[] noise_start_steps    # S strictly increasing step indices, the first 0
-float64[] noise               # S * n_dofs * n_bases, row-major (segment, dof, basis)
+float64[] noise               # S * n_dofs * n_bases, row-major (segment, dof, basis); or, when
+                              # noise_indices is not empty, the values at those flat indices only
+# Sparse form (the learner sends it when fewer than half of the values are non-zero, as for the paper's
+# most-active-basis noise: one basis per DOF and segment): strictly increasing flat indices into the
+# (segment, dof, basis) block; every other value is 0. Empty = dense.
+uint32[] noise_indices
 
 bool return_trajectory   # ask for the joint trajectory in the result (plots, replay checks)
