@@ -17,6 +17,7 @@ seconds is dead. Nothing here knows what a task is: the learner never knows wher
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -294,7 +295,9 @@ class RosExecutorPool:
             inbox, self._inbox[:] = list(self._inbox), []
             for kind, received, raw, inner in inbox:
                 if self.on_message is not None:
-                    self.on_message(kind, received, raw)
+                    # recorded once the next batch is out, while the executors compute (the learner needs
+                    # these results first): at most the batch being processed is not on disk yet
+                    self.after_next_send(functools.partial(self.on_message, kind, received, raw))
                 self._take(inner, requests, keys, pending, results, n_steps)
             now = time.monotonic()
             live = set(self.live())
