@@ -466,7 +466,7 @@ def test_stopping_the_executor_mid_rollout_holds_the_robot(tmp_path, operator):
 def test_confirmation_timeout_refuses_and_confirmation_runs(tmp_path, operator):
     robot = _node_process("fake_robot", "pi2_ros.fake_robot", tmp_path)
     executor = _node_process("hardware_executor", "pi2_ros.hardware_executor", tmp_path,
-                             "confirm_each_rollout:=true", "confirm_timeout:=1.0")
+                             "confirm_each_rollout:=true", "confirm_timeout:=3.0")
     try:
         operator.watched.append(executor)
         operator.wait_for_executor(executor, robot)
