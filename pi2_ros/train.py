@@ -59,9 +59,12 @@ def learner_parameters(args: argparse.Namespace) -> dict[str, Any]:
             raise SystemExit("pi2 train: --dofs applies to the via-point task only")
         task_params["n_dofs"] = args.dofs
         if args.sigma is None:  # the params file's noise is for its own DOF count
-            from pi2_sim.viapoint import recommended_sigma
+            from pi2_sim.viapoint import DEFAULT_FLOOR, recommended_pi2_noise, recommended_sigma
 
-            params["sigma"] = [recommended_sigma(args.dofs)]
+            if (args.algo or params.get("algorithm", "pi2")) == "pi2":
+                params["sigma"], params["floor"] = recommended_pi2_noise(args.dofs)
+            else:  # the scale the other updaters' settings were tuned at (docs/updaters.md)
+                params["sigma"], params["floor"] = [recommended_sigma(args.dofs)], DEFAULT_FLOOR
     params["task_params"] = json.dumps(task_params, sort_keys=True)
     if args.sigma is not None:
         params["sigma"] = [float(args.sigma)]

@@ -176,6 +176,45 @@ def test_bench_gives_every_updater_the_same_budget_and_no_reuse_where_not_accept
     assert {j["algo"]: j["config"]["algorithm_params"].get("sigma") for j in jobs}["cmaes"] > 0
 
 
+def test_pi2_explores_with_its_tuned_noise_and_the_others_with_the_task_scale():
+    from pi2_ros.bench.viapoint import make_jobs
+    from pi2_sim.viapoint import PI2_NOISE
+
+    jobs = make_jobs(_bench_args(dofs=[2, 50], seeds=1), ["pi2", "gpomdp"])
+    noise = {(j["algo"], j["dofs"]): j["config"]["exploration"] for j in jobs}
+    assert noise["pi2", 2]["sigma"] == list(PI2_NOISE[2][0]) and noise["pi2", 2]["floor"] == PI2_NOISE[2][1]
+    assert noise["pi2", 50]["sigma"] == list(PI2_NOISE[50][0])
+    assert noise["gpomdp", 2]["sigma"] == recommended_sigma(2) and noise["gpomdp", 2]["floor"] == 0.1
+    # An explicit --sigma / --floor applies to every updater.
+    jobs = make_jobs(_bench_args(dofs=[2], seeds=1, sigma=[5.0], floor=0.2), ["pi2", "gpomdp"])
+    assert {(j["config"]["exploration"]["sigma"], j["config"]["exploration"]["floor"]) for j in jobs} == {
+        (5.0, 0.2)
+    }
+
+
+def test_recommended_pi2_noise_table_and_interpolation():
+    from pi2_sim.viapoint import recommended_pi2_noise
+
+    assert recommended_pi2_noise(2) == ([10.0, 30.0], 0.5)
+    assert recommended_pi2_noise(10) == ([12.0], 0.5)
+    (sigma,), floor = recommended_pi2_noise(20)
+    assert 7.0 < sigma < 12.0 and floor == 0.5
+    with pytest.raises(ValueError, match="n_dofs"):
+        recommended_pi2_noise(0)
+
+
+def test_train_gives_pi2_its_noise_for_the_dof_count_and_other_updaters_the_task_scale():
+    from pi2_ros.train import add_arguments, learner_parameters
+
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    pi2 = learner_parameters(parser.parse_args(["--task", "viapoint", "--dofs", "50"]))
+    assert pi2["sigma"] == [7.0] and pi2["floor"] == 0.5
+    gpomdp = learner_parameters(parser.parse_args(["--task", "viapoint", "--dofs", "50", "--algo", "gpomdp"]))
+    assert gpomdp["sigma"] == [recommended_sigma(50)] and gpomdp["floor"] == 0.1
+    assert json.loads(gpomdp["algorithm_params"])["learning_rate"] == 0.1
+
+
 def test_rollouts_to_reach_and_recommended_sigma():
     from pi2_ros.bench.viapoint import rollouts_to_reach
 
@@ -258,3 +297,49 @@ def test_coupled_exploration_keeps_every_updater_in_the_coupled_subspace(algo):
     delta = learner.theta - theta0
     np.testing.assert_allclose(delta[2], -delta[0], rtol=1e-9, atol=1e-9 * np.abs(delta).max())
     assert np.any(delta[0] != 0)
+
+
+def test_bench_sigma_entries_take_one_std_or_one_per_joint():
+    from pi2_ros.bench import viapoint
+
+    parser = argparse.ArgumentParser()
+    viapoint.add_arguments(parser)
+    args = parser.parse_args(["--dofs", "2", "50", "--sigma", "10,30", "7", "--seeds", "1"])
+    assert args.sigma == [[10.0, 30.0], 7.0]
+    jobs = viapoint.make_jobs(args, ["pi2"])
+    assert [j["config"]["exploration"]["sigma"] for j in jobs] == [[10.0, 30.0], 7.0]
+    args = parser.parse_args(["--dofs", "2", "--seeds", "2", "--first-seed", "100"])
+    held_out = viapoint.make_jobs(args, ["pi2"])
+    assert [j["seed"] for j in held_out] == [100, 101] == [j["config"]["seed"] for j in held_out]
+    with pytest.raises(SystemExit):
+        parser.parse_args(["--sigma", "ten"])
+
+
+def _bench_entry(algo: str, dofs: int, rollouts: list[int], curve: list[float]) -> dict:
+    return {"algo": algo, "dofs": dofs, "rollouts": rollouts[-1], "curve_rollouts": rollouts,
+            "mean_curve": curve, "final_cost_mean": curve[-1]}
+
+
+def test_speedup_counts_rollouts_to_each_cost_on_the_mean_curves(tmp_path, capsys):
+    from pi2_ros.bench import speedup
+
+    equal = [
+        _bench_entry("pi2", 2, [0, 10, 20, 30], [9.0, 4.0, 2.0, 1.0]),
+        _bench_entry("gpomdp", 2, [0, 10, 20, 30], [9.0, 6.0, 5.0, 4.0]),
+    ]
+    long = [_bench_entry("gpomdp", 2, [0, 100, 200, 300], [9.0, 4.0, 3.0, 1.5])]
+    (row,) = speedup.speedups(equal, long)
+    assert row["equal"] == {"cost": 4.0, "gradient_rollouts": 30, "pi2_rollouts": 10, "speedup": 3.0}
+    # The long run's final 1.5: PI2's equal-budget run gets there at 30.
+    assert row["to_long_final"]["pi2_rollouts"] == 30 and row["to_long_final"]["speedup"] == 10.0
+    # PI2's final 1.0 is never reached by the long gradient run: no ratio, printed as a lower bound.
+    assert row["to_pi2_final"]["gradient_rollouts"] is None and row["to_pi2_final"]["speedup"] is None
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    a.write_text(json.dumps({"results": equal}))
+    b.write_text(json.dumps({"results": long}))
+    assert speedup.main([str(a), str(b), "--json", str(tmp_path / "s.json")]) == 0
+    assert "> 300/30 = > 10.0x (G never)" in capsys.readouterr().out
+    assert json.loads((tmp_path / "s.json").read_text())["speedups"][0]["dofs"] == 2
+    b.write_text("not json")
+    assert speedup.main([str(a), str(b)]) == 2
+    assert "cannot read" in capsys.readouterr().err

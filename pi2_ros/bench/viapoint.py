@@ -55,11 +55,23 @@ GRADIENT_ALGOS = ("reinforce", "gpomdp", "enac")
 _ORDER = ("pi2", "reinforce", "gpomdp", "enac", "pi2_cma", "pibb", "cmaes")
 
 
+def _sigma_entry(text: str) -> float | list[float]:
+    """A --sigma entry: one std ("12") or one per joint ("10,30")."""
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a std or a comma-separated list of stds: {text!r}") from None
+    return values[0] if len(values) == 1 else values
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``pi2 bench viapoint``."""
     g = parser.add_argument_group("benchmark")
     g.add_argument("--dofs", type=int, nargs="+", default=[2, 10, 50], help="DOF counts (links)")
     g.add_argument("--seeds", type=int, default=10, help="runs per DOF count (seeds 0 .. n-1)")
+    g.add_argument(
+        "--first-seed", type=int, default=0, help="first seed (held-out checks of tuned settings, e.g. 100)"
+    )
     g.add_argument("--updates", type=int, default=100, help="updates of the PI2 protocol (sets the budget)")
     g.add_argument(
         "--algo", nargs="+", default=["pi2"], help="updater names from the registry, or 'all' for every one"
@@ -82,14 +94,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     lr.add_argument(
         "--sigma",
-        type=float,
+        type=_sigma_entry,
         nargs="+",
         default=None,
-        help="noise std per --dofs entry (default: pi2_sim.viapoint.recommended_sigma)",
+        help="noise std per --dofs entry, one for all joints or one per joint (e.g. 10,30); default: "
+        "PI2: pi2_sim.viapoint.recommended_pi2_noise, the other updaters: recommended_sigma",
     )
     lr.add_argument("--schedule", choices=["linear", "exponential", "constant"], default="linear")
     lr.add_argument("--decay", type=float, default=0.99, help="exponential schedule's factor per update")
-    lr.add_argument("--floor", type=float, default=0.1, help="schedule's lower bound on the noise factor")
+    lr.add_argument(
+        "--floor",
+        type=float,
+        default=None,
+        help="schedule's lower bound on the noise factor (default: PI2: recommended_pi2_noise, else 0.1)",
+    )
     lr.add_argument("--c", type=float, default=10.0, help="PI2's eq. (22) constant")
     lr.add_argument(
         "--lr", type=float, default=None, help="learning rate of the gradient updaters (default: tuned table)"
@@ -165,7 +183,7 @@ def _parse_set(items: list[str]) -> dict[str, Any]:
 
 
 def algorithm_settings(
-    algo: str, n_dofs: int, n_steps: int, sigma: float, args: argparse.Namespace
+    algo: str, n_dofs: int, n_steps: int, sigma: float | list[float], args: argparse.Namespace
 ) -> tuple[dict[str, Any], int]:
     """The benchmark's keyword parameters for ``algo`` and its n_reuse (docs/updaters.md).
 
@@ -183,7 +201,8 @@ def algorithm_settings(
         params["learning_rate"] = args.lr
     params.update(_parse_set(args.set))
     if "sigma_factor" in params:  # --set sigma_factor=F scales sigma0 of the covariance-adapting updaters
-        params["sigma"] = params.pop("sigma_factor") * sigma
+        factor = params.pop("sigma_factor")
+        params["sigma"] = [factor * v for v in sigma] if isinstance(sigma, list) else factor * sigma
     return params, reuse
 
 
@@ -193,7 +212,7 @@ def make_jobs(args: argparse.Namespace, algos: list[str]) -> list[dict[str, Any]
     from pi2_ros.core.exploration import ExplorationConfig
     from pi2_ros.core.learner import LearnerConfig
     from pi2_ros.run_config import RunConfig
-    from pi2_sim.viapoint import recommended_sigma
+    from pi2_sim.viapoint import DEFAULT_FLOOR, recommended_pi2_noise, recommended_sigma
 
     k = args.rollouts
     n_new = k - args.reuse if args.new is None else args.new
@@ -204,9 +223,13 @@ def make_jobs(args: argparse.Namespace, algos: list[str]) -> list[dict[str, Any]
         for j, d in enumerate(args.dofs):
             sigma = recommended_sigma(d) if args.sigma is None else args.sigma[min(j, len(args.sigma) - 1)]
             params, reuse = algorithm_settings(algo, d, n_steps, sigma, args)
+            # PI2's only setting is its noise, tuned per DOF count like the gradient methods' learning rates.
+            pi2_sigma, pi2_floor = recommended_pi2_noise(d)
+            explore_sigma: float | list[float] = pi2_sigma if algo == "pi2" and args.sigma is None else sigma
+            floor = args.floor if args.floor is not None else (pi2_floor if algo == "pi2" else DEFAULT_FLOOR)
             new = n_new if reuse == args.reuse else k - reuse
             n_updates = 1 + math.ceil((budget - k) / new)
-            for seed in range(args.seeds):
+            for seed in range(args.first_seed, args.first_seed + args.seeds):
                 cfg = RunConfig(
                     task="viapoint",
                     task_params=_task_params(args, d),
@@ -214,10 +237,10 @@ def make_jobs(args: argparse.Namespace, algos: list[str]) -> list[dict[str, Any]
                     algorithm_params=params,
                     exploration=ExplorationConfig(
                         kind=args.noise,
-                        sigma=sigma,
+                        sigma=explore_sigma,
                         schedule=args.schedule,
                         decay=args.decay,
-                        floor=args.floor,
+                        floor=floor,
                         n_updates=n_updates,
                     ),
                     learner=LearnerConfig(
@@ -357,6 +380,8 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"--sigma needs 1 or {len(args.dofs)} values (one per --dofs entry)")
         if args.seeds < 1 or args.updates < 1 or any(d < 1 for d in args.dofs):
             raise ValueError("--seeds, --updates and --dofs must be >= 1")
+        if args.first_seed < 0:
+            raise ValueError("--first-seed must be >= 0")
         jobs = make_jobs(args, algos)
     except ValueError as exc:
         print(f"pi2 bench viapoint: {exc}", file=sys.stderr)

@@ -10,9 +10,9 @@ pi2_learner:
     n_rollouts: 10          # K of the first update
     n_reuse: 5              # best roll-outs kept, costs recomputed (then 5 new per update)
     exploration: most_active
-    sigma: [15.0]           # noise std in theta (forcing-term) units; 20 / 15 / 10 for 2 / 10 / 50 links
-    schedule: linear
-    floor: 0.1
+    sigma: [12.0]           # noise std in theta (forcing-term) units; PI2's tuned noise for 10 links
+    schedule: linear        # (pi2_sim.viapoint.PI2_NOISE: 2 links [10, 30], 50 links 7; docs/updaters.md)
+    floor: 0.5              # linear annealing from sigma to floor x sigma over the run
     min_executors: 1
     rollout_timeout: 10.0
     heartbeat_timeout: 3.0

@@ -108,9 +108,10 @@ def make_schedule(name: str, decay: float = 0.99, floor: float = 0.0, n_updates:
 
 def _sigma_vector(sigma: float | np.ndarray, n_dofs: int) -> np.ndarray:
     s = np.asarray(sigma, dtype=float)
-    s = np.full(n_dofs, float(s)) if s.ndim == 0 else s.reshape(-1)
+    # One value (scalar or a one-element list, as the learner node's sigma parameter) holds for every DOF.
+    s = np.full(n_dofs, float(s.reshape(-1)[0])) if s.size == 1 else s.reshape(-1)
     if s.shape != (n_dofs,):
-        raise ValueError(f"exploration sigma must be a scalar or have shape ({n_dofs},), got {s.shape}")
+        raise ValueError(f"exploration sigma must be one value or have shape ({n_dofs},), got {s.shape}")
     if not np.all(np.isfinite(s)) or np.any(s < 0):
         raise ValueError(f"exploration sigma must be finite and >= 0, got {s}")
     return s
