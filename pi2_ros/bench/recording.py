@@ -89,20 +89,21 @@ def _node(entry: str, ros_args: list[str]) -> list[str]:
 
 
 def rerecord_seconds(bag_path: Path, work: Path, repeats: int = 3) -> float:
-    """Fastest of ``repeats`` re-recordings of the bag's messages (same order, same end_trial pattern as the
-    learner) in this process: the recorder's own cost without the CPU contention of a live run."""
+    """Fastest of ``repeats`` re-recordings of the bag's messages in this process, as the learner records
+    them (same order, the CDR bytes it has already, end_trial after every message but a request): the
+    recorder's own cost without the CPU contention and cold starts of a live run."""
     from pi2_ros.recording.reader import open_bag
     from pi2_ros.recording.recorder import BagRecorder
 
     with open_bag(bag_path) as bag:
-        messages = [(t, m) for t, _, m in bag.messages()]
+        messages = [(r.topic, r.message, r.data) for r in bag.raw()]
     best = float("inf")
     for i in range(repeats):
         target = work / f"{bag_path.name}.rerecord{i}"
         rec = BagRecorder(target)
-        for topic, m in messages:
-            rec.record(topic, m)
-            if topic != "/pi2/rollout_requests":
+        for topic, m, data in messages:
+            rec.record(topic, m, data)
+            if topic not in ("/pi2/rollout_requests", "/pi2/rollout_request_batches"):
                 rec.end_trial()
         best = min(best, rec.busy_seconds)
         rec.close()
