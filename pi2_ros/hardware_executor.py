@@ -50,6 +50,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
+from rclpy.duration import Duration as RclpyDuration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -824,6 +825,10 @@ class HardwareExecutorNode(Node):
             self._stopping = True
             if self._busy:
                 self.abort(f"executor stopped by signal {signum}")
+                # The process ends right after this: its DDS writer must not go before the controller has
+                # the hold (reliable QoS: wait until every subscriber acknowledged it, at most 1 s).
+                if not self._command.wait_for_all_acked(RclpyDuration(seconds=1.0)):
+                    self.get_logger().error("the hold trajectory was not acknowledged within 1 s")
             raise KeyboardInterrupt
 
         self._stopping = False
