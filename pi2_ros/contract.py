@@ -28,10 +28,12 @@ __all__ = [
     "ContractError",
     "RequestContext",
     "accept_request",
+    "batch_requests",
     "check_matches_task",
     "check_version",
     "dmp_from_msg",
     "dmp_to_msg",
+    "request_batch",
     "request_from_msg",
     "request_to_msg",
     "result_from_msg",
@@ -234,6 +236,35 @@ def request_to_msg(request: RolloutRequest, context: RequestContext) -> msg.Roll
         noise_indices=_u32(indices),
         return_trajectory=bool(context.return_trajectory),
     )
+
+
+def request_batch(requests: list[msg.RolloutRequest]) -> msg.RolloutRequestBatch:
+    """One RolloutRequestBatch of ``requests``. The first request's theta and DmpDefinition go into the batch,
+    once, and out of every request that has the same (all of them, when they come from one update): a 50-DOF
+    request shrinks from 11 KB to 6 KB. The request messages are changed in place."""
+    if not requests:
+        return msg.RolloutRequestBatch()
+    theta, dmp = requests[0].theta, requests[0].dmp
+    for r in requests:
+        if r.theta is theta or r.theta == theta:
+            r.theta = array.array("d")
+        if r.dmp is dmp or r.dmp == dmp:
+            r.dmp = msg.DmpDefinition()
+    return msg.RolloutRequestBatch(theta=theta, dmp=dmp, requests=requests)
+
+
+def batch_requests(batch: msg.RolloutRequestBatch) -> list[msg.RolloutRequest]:
+    """The complete requests of a batch: a request with an empty theta takes the batch's, one whose dmp has
+    n_dofs = 0 takes the batch's (the inverse of :func:`request_batch`; changes the requests in place). A
+    request left without either is refused by :func:`request_from_msg`, with the reason."""
+    out = []
+    for r in batch.requests:
+        if len(r.theta) == 0 and len(batch.theta):
+            r.theta = batch.theta
+        if r.dmp.n_dofs == 0 and batch.dmp.n_dofs:
+            r.dmp = batch.dmp
+        out.append(r)
+    return out
 
 
 def request_from_msg(m: msg.RolloutRequest) -> tuple[RolloutRequest, RequestContext]:

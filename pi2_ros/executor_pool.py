@@ -28,7 +28,14 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 
 from pi2_msgs.msg import ExecutorStatus, RolloutRequestBatch, RolloutResult, RolloutResultBatch
-from pi2_ros.contract import ContractError, RequestContext, check_version, request_to_msg, result_from_msg
+from pi2_ros.contract import (
+    ContractError,
+    RequestContext,
+    check_version,
+    request_batch,
+    request_to_msg,
+    result_from_msg,
+)
 from pi2_ros.core.task import RolloutRequest
 from pi2_ros.core.task import RolloutResult as CoreResult
 from pi2_ros.topics import REQUEST_BATCHES, RESULT_BATCHES, RESULTS, STATUS, STATUS_QOS, WORK_QOS
@@ -199,7 +206,7 @@ class RosExecutorPool:
             by_target.setdefault(target, []).append(m)
         out = []
         for msgs in by_target.values():
-            batch = RolloutRequestBatch(requests=msgs)
+            batch = request_batch(msgs)
             raw = serialize_message(batch)
             self._pub.publish(raw)
             out.append((batch, raw))

@@ -13,6 +13,7 @@ from collections.abc import Callable
 from rclpy.node import Node
 
 from pi2_msgs.msg import RolloutRequest, RolloutRequestBatch, RolloutResult, RolloutResultBatch
+from pi2_ros.contract import batch_requests
 from pi2_ros.topics import REQUEST_BATCHES, REQUESTS, RESULT_BATCHES, RESULTS, WORK_QOS
 
 __all__ = ["RolloutEndpoint"]
@@ -39,7 +40,7 @@ class RolloutEndpoint:
             self._results.publish(result)
 
     def _on_batch(self, batch: RolloutRequestBatch) -> None:
-        results = [r for r in map(self._handle, batch.requests) if r is not None]
+        results = [r for r in map(self._handle, batch_requests(batch)) if r is not None]
         if results:
             self._batches.publish(RolloutResultBatch(results=results))
 

@@ -85,3 +85,41 @@ def test_malformed_sparse_noise_is_refused_naming_the_field(change, reason):
     change(m)
     with pytest.raises(ContractError, match=reason):
         request_from_msg(m)
+
+
+def test_a_batch_carries_theta_and_dmp_once_and_gives_every_request_back_whole():
+    import copy
+
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    from pi2_msgs.msg import RolloutRequestBatch
+    from pi2_ros.contract import batch_requests, request_batch, request_from_msg
+
+    task = make_task("viapoint", {"n_dofs": 5})
+    msgs = [_request(task, k) for k in range(4)]
+    own = _request(task, 4)
+    own.theta[0] += 1.0  # a request with other parameters keeps its own
+    originals = copy.deepcopy([*msgs, own])
+    single = sum(len(serialize_message(m)) for m in originals)
+    batch = request_batch([*msgs, own])
+    assert list(batch.theta) == list(originals[0].theta) and batch.dmp == originals[0].dmp
+    assert [len(r.theta) for r in batch.requests] == [0, 0, 0, 0, 50]
+    assert [r.dmp.n_dofs for r in batch.requests] == [0, 0, 0, 0, 0]  # same definition for all five
+    raw = serialize_message(batch)
+    assert len(raw) < single * 0.75
+    back = batch_requests(deserialize_message(raw, RolloutRequestBatch))
+    assert back == originals
+    for got, want in zip(back, originals, strict=True):
+        assert np.array_equal(request_from_msg(got)[0].theta, request_from_msg(want)[0].theta)
+
+
+def test_a_batched_request_without_theta_anywhere_is_refused_naming_it():
+    from pi2_msgs.msg import RolloutRequestBatch
+    from pi2_ros.contract import batch_requests, request_from_msg
+
+    task = make_task("viapoint", {"n_dofs": 2})
+    m = _request(task, 0)
+    m.theta = []
+    (r,) = batch_requests(RolloutRequestBatch(requests=[m]))
+    with pytest.raises(ContractError, match="theta has 0 values, expected n_dofs \\* n_bases = 2 \\* 10"):
+        request_from_msg(r)

@@ -21,7 +21,7 @@ from pi2_msgs.msg import (  # noqa: E402
     RolloutResult,
     RolloutResultBatch,
 )
-from pi2_ros.contract import CONTRACT_VERSION, RequestContext, request_to_msg  # noqa: E402
+from pi2_ros.contract import CONTRACT_VERSION, RequestContext, batch_requests, request_to_msg  # noqa: E402
 from pi2_ros.core.executors import SerialExecutor  # noqa: E402
 from pi2_ros.core.task import RolloutRequest as CoreRequest  # noqa: E402
 from pi2_ros.learner_node import default_parameters, run_config_from_parameters  # noqa: E402
@@ -66,13 +66,16 @@ class Watcher:
         self.node.create_subscription(RolloutResult, RESULTS, self.results.append, WORK_QOS)
         # the learner sends batches, executors answer them with batches: every roll-out is one entry here
         self.request_batches: list[RolloutRequestBatch] = []
+        self.request_sizes: list[list[tuple[int, int]]] = []
         self.result_batches: list[RolloutResultBatch] = []
         self.node.create_subscription(RolloutRequestBatch, REQUEST_BATCHES, self._on_request_batch, WORK_QOS)
         self.node.create_subscription(RolloutResultBatch, RESULT_BATCHES, self._on_result_batch, WORK_QOS)
 
     def _on_request_batch(self, m: RolloutRequestBatch) -> None:
         self.request_batches.append(m)
-        self.requests.extend(m.requests)
+        # as sent: (theta length, dmp n_dofs) of every request, before batch_requests fills them in
+        self.request_sizes.append([(len(r.theta), r.dmp.n_dofs) for r in m.requests])
+        self.requests.extend(batch_requests(m))
 
     def _on_result_batch(self, m: RolloutResultBatch) -> None:
         self.result_batches.append(m)
@@ -136,8 +139,11 @@ def test_training_over_ros_with_two_executors_equals_in_process(tmp_path, watche
     served = out.split("roll-outs per executor ")[1].splitlines()[0]
     assert "'arm_a'" in served and "'arm_b'" in served, f"roll-outs not spread over both executors: {served}"
     # One request batch per executor and update (5 new + 1 evaluation = 3 + 3), answered by one result batch.
-    for batch in watcher.request_batches[1:]:
+    for batch, sizes in zip(watcher.request_batches[1:], watcher.request_sizes[1:], strict=True):
         assert len({m.executor_id for m in batch.requests}) == 1
+        # theta and the DMP definition travel once per batch (contract v3), not once per request
+        assert len(batch.theta) == 2 * 10 and batch.dmp.n_dofs == 2
+        assert set(sizes) == {(0, 0)}, sizes
     # (first: the initial evaluation with the first update's 10 roll-outs; last: the final evaluation)
     sizes = [len(b.requests) for b in watcher.request_batches]
     assert sorted(sizes[:2]) == [5, 6] and set(sizes[2:-1]) == {3} and sizes[-1] == 1, sizes

@@ -1,6 +1,6 @@
 # Learner -> executor: run one roll-out of the DMP with parameters theta + eps_t (paper Table I, step 1).
 
-uint16 CONTRACT_VERSION=2
+uint16 CONTRACT_VERSION=3
 uint16 contract_version  # must equal CONTRACT_VERSION; an executor refuses any other
 
 string run_id            # identifies the training run; results of other runs are ignored

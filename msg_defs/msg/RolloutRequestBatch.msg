@@ -2,4 +2,9 @@
 # per update (and a batch of one for a reissue), so the per-message cost of the transport is paid once per
 # executor and update, not once per roll-out. Each request carries its own contract version and executor id;
 # the executor answers with one RolloutResultBatch holding a result for every request meant for it.
+#
+# What the requests of a batch share is sent once (contract version 3): a request whose theta is empty
+# takes the batch's theta, one whose dmp has n_dofs = 0 takes the batch's dmp. A request may carry its own.
+float64[] theta                   # n_dofs * n_bases, row-major (dof, basis); empty: every request has its own
+pi2_msgs/DmpDefinition dmp        # n_dofs = 0: every request has its own
 pi2_msgs/RolloutRequest[] requests

@@ -118,13 +118,15 @@ def load_run(path: Path | str, topics: tuple[str, ...] = (REQUESTS, RESULTS, UPD
 
 
 def _collect(bag: Bag, run: RecordedRun, topics: tuple[str, ...]) -> None:
+    from pi2_ros.contract import batch_requests
+
     lists = {REQUESTS: run.requests, RESULTS: run.results, UPDATES: run.updates,
              REQUEST_BATCHES: run.requests, RESULT_BATCHES: run.results}
     asked = set(topics) | {_BATCHES[t] for t in topics if t in _BATCHES}
     wanted = [t for t in lists if t in asked and t in bag.topics]
     for topic, _, message in bag.messages(wanted):
         if topic == REQUEST_BATCHES:
-            run.requests.extend(message.requests)
+            run.requests.extend(batch_requests(message))
         elif topic == RESULT_BATCHES:
             run.results.extend(message.results)
         else:
