@@ -815,8 +815,10 @@ class HardwareExecutorNode(Node):
 
         rclpy's own handler shuts the context down at once, after which nothing can be published, so the
         controller would play the trajectory to its end. This handler (main thread only) sends the hold
-        while the context is still valid, then ends the node through ``KeyboardInterrupt`` (run_node's
-        clean stop). A second signal while stopping is only logged.
+        while the context is still valid, then shuts the context down itself, so that ``rclpy.spin`` returns
+        (run_node's clean stop). It does not raise: Python runs a signal handler between any two bytecodes,
+        also inside rclpy's conversion of a message being taken, where an exception becomes a pybind11
+        error instead of a stop. A second signal while stopping is only logged.
         """
         def handler(signum: int, _frame: object) -> None:
             if self._stopping:
@@ -829,7 +831,8 @@ class HardwareExecutorNode(Node):
                 # the hold (reliable QoS: wait until every subscriber acknowledged it, at most 1 s).
                 if not self._command.wait_for_all_acked(RclpyDuration(seconds=1.0)):
                     self.get_logger().error("the hold trajectory was not acknowledged within 1 s")
-            raise KeyboardInterrupt
+            self.get_logger().info(f"stopping on signal {signum}")
+            self.context.try_shutdown()
 
         self._stopping = False
         for sig in (signal.SIGINT, signal.SIGTERM):
