@@ -203,6 +203,19 @@ def _dmp_msg(context: RequestContext) -> msg.DmpDefinition:
     )
 
 
+def _basis_form(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The noise block (S, n_dofs, n_bases) as the message carries it: (S * n_dofs values, S basis indices)
+    when each segment's noise sits on one basis function shared by every DOF (the paper's most-active-basis
+    noise; a segment without noise counts as basis 0), else (the whole block flat, no indices)."""
+    if values.shape[0] == 0 or values.shape[2] == 1:
+        return values.reshape(-1), np.zeros(0, dtype=np.int64)
+    used = np.any(values != 0, axis=1)  # (S, n_bases)
+    if np.any(np.count_nonzero(used, axis=1) > 1):
+        return values.reshape(-1), np.zeros(0, dtype=np.int64)
+    basis = np.argmax(used, axis=1)
+    return values[np.arange(values.shape[0]), :, basis].reshape(-1), basis
+
+
 def request_to_msg(request: RolloutRequest, context: RequestContext) -> msg.RolloutRequest:
     """Build the RolloutRequest message for ``request``: theta flat, noise in piecewise-constant form."""
     theta = np.asarray(request.theta, dtype=float)
@@ -211,12 +224,7 @@ def request_to_msg(request: RolloutRequest, context: RequestContext) -> msg.Roll
         starts, values = np.zeros(0, dtype=np.int64), np.zeros((0, *theta.shape))
     else:
         starts, values = compress_noise(eps)
-    flat = values.reshape(-1)
-    indices = np.flatnonzero(flat)
-    if 2 * indices.size < flat.size:  # sparse: fewer than half non-zero (the paper's noise: 1 in n_bases)
-        flat = flat[indices]
-    else:
-        indices = indices[:0]
+    flat, basis = _basis_form(values)
     return msg.RolloutRequest(
         contract_version=CONTRACT_VERSION,
         run_id=request.run_id,
@@ -233,7 +241,7 @@ def request_to_msg(request: RolloutRequest, context: RequestContext) -> msg.Roll
         theta=_f64(theta),
         noise_start_steps=_u32(starts),
         noise=_f64(flat),
-        noise_indices=_u32(indices),
+        noise_basis=_u32(basis),
         return_trajectory=bool(context.return_trajectory),
     )
 
@@ -290,16 +298,18 @@ def request_from_msg(m: msg.RolloutRequest) -> tuple[RolloutRequest, RequestCont
     starts = np.asarray(m.noise_start_steps, dtype=np.int64)
     values = np.asarray(m.noise, dtype=float)
     size = starts.size * n_dofs * n_bases
-    indices = np.asarray(m.noise_indices, dtype=np.int64)
-    if indices.size:
-        if values.size != indices.size:
-            raise ContractError(f"{where}: noise has {values.size} values for {indices.size} noise_indices")
-        if np.any(np.diff(indices) <= 0) or indices[0] < 0 or indices[-1] >= size:
-            raise ContractError(f"{where}: noise_indices must be strictly increasing and < {starts.size} "
-                                f"segments * n_dofs * n_bases = {size}")
-        dense = np.zeros(size)
-        dense[indices] = _finite(f"{where}: noise", values)
-        values = dense
+    basis = np.asarray(m.noise_basis, dtype=np.int64)
+    if basis.size:
+        if basis.size != starts.size:
+            raise ContractError(f"{where}: noise_basis has {basis.size} entries for {starts.size} segments")
+        if np.any(basis >= n_bases):
+            raise ContractError(f"{where}: noise_basis must be < n_bases = {n_bases}, got {basis.max()}")
+        if values.size != starts.size * n_dofs:
+            raise ContractError(f"{where}: noise has {values.size} values, expected {starts.size} segments "
+                                f"* n_dofs = {starts.size * n_dofs} (basis form)")
+        dense = np.zeros((starts.size, n_dofs, n_bases))
+        dense[np.arange(starts.size), :, basis] = values.reshape(starts.size, n_dofs)
+        values = dense.reshape(-1)
     if values.size != size:
         raise ContractError(
             f"{where}: noise has {values.size} values, expected {starts.size} segments * n_dofs * n_bases"

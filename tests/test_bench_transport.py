@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 
@@ -24,4 +25,13 @@ def test_transport_bench_measures_floor_in_process_and_ros_and_writes_json(tmp_p
     for key in ("ros_cost_over_floor", "ros_1_over_in_process", "ros_2_over_1_rollouts_per_s"):
         values = [r[key] for r in row["repeats"]]
         assert row[key] == pytest.approx(sum(values) / 2)  # the median of two repeats
+    assert [r["ros_first"] for r in row["repeats"]] == [False, True]  # repeats alternate the order
+    for r in row["repeats"]:
+        # every update after the first
+        assert len(r["update_s"]["in_process"]) == len(r["update_s"]["ros_1_executors"]) == 5
+    pooled = row["pooled_ros_1_over_in_process"]
+    ros = np.concatenate([r["update_s"]["ros_1_executors"] for r in row["repeats"]])
+    local = np.concatenate([r["update_s"]["in_process"] for r in row["repeats"]])
+    assert pooled["ratio"] == pytest.approx(np.median(ros) / np.median(local))
+    assert pooled["low_90"] <= pooled["ratio"] <= pooled["high_90"]
     assert "median over repeats" in capsys.readouterr().out

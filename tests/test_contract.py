@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from pi2_ros.contract import ContractError, RequestContext, accept_request, dmp_from_msg, request_to_msg
 from pi2_ros.core.task import RolloutRequest
@@ -47,8 +49,8 @@ def test_a_bad_definition_is_refused_after_good_ones_were_cached(field, value, r
     accept_request(_request(task, 4), ["viapoint"], tasks)  # and the good one still passes
 
 
-@pytest.mark.parametrize(("kind", "sparse"), [("most_active", True), ("gaussian", False)])
-def test_noise_travels_sparse_when_mostly_zero_and_comes_back_bit_for_bit(kind, sparse):
+@pytest.mark.parametrize(("kind", "basis_form"), [("most_active", True), ("gaussian", False)])
+def test_noise_travels_in_basis_form_when_one_basis_per_segment_and_comes_back_bit_for_bit(kind, basis_form):
     from pi2_ros.contract import request_from_msg
     from pi2_ros.core.exploration import ExplorationConfig, make_exploration
 
@@ -58,21 +60,52 @@ def test_noise_travels_sparse_when_mostly_zero_and_comes_back_bit_for_bit(kind, 
     ctx = RequestContext(task="viapoint", task_params={"n_dofs": 4}, dmp=task.dmp(), start=task.start,
                          goal=task.goal)
     m = request_to_msg(RolloutRequest("run", 0, 0, task.initial_theta(), eps), ctx)
-    assert (len(m.noise_indices) > 0) is sparse
-    if sparse:  # one basis per DOF and segment: 4 of every 40 values
-        assert len(m.noise) == len(m.noise_indices) == len(m.noise_start_steps) * 4
+    assert (len(m.noise_basis) > 0) is basis_form
+    if basis_form:  # one basis per segment, shared by the 4 DOFs: 4 of every 40 values, one index per segment
+        assert len(m.noise) == len(m.noise_start_steps) * 4
+        assert len(m.noise_basis) == len(m.noise_start_steps)
+    back, _ = request_from_msg(m)
+    assert np.array_equal(back.eps, eps)
+
+
+@given(st.integers(1, 4), st.integers(1, 5), st.integers(0, 2**32 - 1),
+       st.sampled_from(["one", "zero", "two"]))
+@settings(max_examples=60, deadline=None)
+def test_any_noise_block_comes_back_bit_for_bit(n_dofs, n_bases, seed, pattern):
+    """Whatever the noise looks like (one basis per segment, segments without noise, two bases in one
+    segment, which needs the full block), the executor gets the learner's eps exactly."""
+    from pi2_ros.contract import request_from_msg
+    from pi2_ros.core.dmp import DMP, DMPConfig
+
+    rng = np.random.default_rng(seed)
+    dmp = DMP(DMPConfig(n_dofs=n_dofs, n_bases=n_bases, duration=0.1, dt=0.01))
+    n_steps = dmp.config.n_steps
+    starts = np.unique(np.concatenate([[0], rng.integers(1, n_steps, 3)]))
+    values = np.zeros((starts.size, n_dofs, n_bases))
+    for s in range(starts.size):
+        values[s, :, rng.integers(n_bases)] = rng.standard_normal(n_dofs)
+    if pattern == "zero":
+        values[rng.integers(starts.size)] = 0.0
+    elif pattern == "two":
+        values[0] = rng.standard_normal((n_dofs, n_bases))
+    from pi2_ros.core.exploration import expand_noise
+
+    eps = expand_noise(starts, values, n_steps)
+    ctx = RequestContext(task="viapoint", task_params={}, dmp=dmp, start=np.zeros(n_dofs),
+                         goal=np.ones(n_dofs))
+    m = request_to_msg(RolloutRequest("run", 0, 0, np.zeros((n_dofs, n_bases)), eps), ctx)
     back, _ = request_from_msg(m)
     assert np.array_equal(back.eps, eps)
 
 
 @pytest.mark.parametrize(
     ("change", "reason"),
-    [(lambda m: m.noise_indices.pop(), "noise has 40 values for 39 noise_indices"),
-     (lambda m: m.noise_indices.__setitem__(0, m.noise_indices[1]), "strictly increasing"),
-     (lambda m: m.noise_indices.__setitem__(-1, 10**6), r"< 10 segments \* n_dofs \* n_bases = 400"),
+    [(lambda m: m.noise_basis.pop(), "noise_basis has 9 entries for 10 segments"),
+     (lambda m: m.noise_basis.__setitem__(-1, 10), "noise_basis must be < n_bases = 10, got 10"),
+     (lambda m: m.noise.pop(), r"noise has 39 values, expected 10 segments \* n_dofs = 40 \(basis form\)"),
      (lambda m: m.noise.__setitem__(3, float("nan")), "noise holds a non-finite value")],
 )
-def test_malformed_sparse_noise_is_refused_naming_the_field(change, reason):
+def test_malformed_basis_form_noise_is_refused_naming_the_field(change, reason):
     from pi2_ros.contract import request_from_msg
     from pi2_ros.core.exploration import ExplorationConfig, make_exploration
 

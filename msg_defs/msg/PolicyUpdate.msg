@@ -1,6 +1,6 @@
 # Learner -> anyone: the result of one parameter update (paper Table I, steps 5 and 6).
 
-uint16 CONTRACT_VERSION=3
+uint16 CONTRACT_VERSION=4
 uint16 contract_version
 
 string run_id

@@ -1,6 +1,6 @@
 # Learner -> executor: run one roll-out of the DMP with parameters theta + eps_t (paper Table I, step 1).
 
-uint16 CONTRACT_VERSION=3
+uint16 CONTRACT_VERSION=4
 uint16 contract_version  # must equal CONTRACT_VERSION; an executor refuses any other
 
 string run_id            # identifies the training run; results of other runs are ignored
@@ -24,10 +24,11 @@ float64[] theta          # n_dofs * n_bases, row-major (dof, basis)
 # No segments = a noiseless roll-out.
 uint32[] noise_start_steps    # S strictly increasing step indices, the first 0
 float64[] noise               # S * n_dofs * n_bases, row-major (segment, dof, basis); or, when
-                              # noise_indices is not empty, the values at those flat indices only
-# Sparse form (the learner sends it when fewer than half of the values are non-zero, as for the paper's
-# most-active-basis noise: one basis per DOF and segment): strictly increasing flat indices into the
-# (segment, dof, basis) block; every other value is 0. Empty = dense.
-uint32[] noise_indices
+                              # noise_basis is not empty, S * n_dofs, row-major (segment, dof)
+# Basis form (the learner sends it whenever every segment's noise sits on one basis function, the same for
+# every DOF, as the paper's most-active-basis noise does): per segment the index of that basis function;
+# every other basis gets 0. Empty = the full (segment, dof, basis) block. (Contract v4; v3 sent a flat
+# index per value, a third of a request.)
+uint32[] noise_basis          # S basis indices, each < n_bases
 
 bool return_trajectory   # ask for the joint trajectory in the result (plots, replay checks)

@@ -1,6 +1,6 @@
 # Executor -> learner: the trajectory-cost stream of one executed roll-out.
 
-uint16 CONTRACT_VERSION=3
+uint16 CONTRACT_VERSION=4
 uint16 contract_version
 
 string run_id            # copied from the request

@@ -10,6 +10,10 @@ Measures in one run, on this machine:
 - the ROS cost per roll-out, (ROS - in-process) wall time per update / roll-outs per update, against the
   floor for the same message sizes.
 
+Every figure is given per repeat and as the median over repeats; the ratios also pooled over every update
+of every repeat, with a 90 % bootstrap interval over repeats (:func:`pooled_ratio`). Repeats alternate
+which side trains first.
+
 Over ROS, the learner and the executors are separate processes started through their ros2 run entry
 points (as ``pi2 train`` does); the learner's wall time comes from its PolicyUpdate messages.
 """
@@ -167,8 +171,9 @@ def floor(case: tuple[str, dict], round_trips: int, k: int = 5) -> dict[str, flo
         echo.stop()
 
 
-def in_process(case: tuple[str, dict], updates: int, workers: int) -> float:
-    """Training wall time per update [s] with the in-process serial executor (or a process pool)."""
+def in_process(case: tuple[str, dict], updates: int, workers: int) -> np.ndarray:
+    """The wall time [s] of each update after the first, with the in-process serial executor (or a process
+    pool)."""
     import functools
 
     from pi2_ros.core.executors import PoolExecutor, SerialExecutor
@@ -194,17 +199,17 @@ def in_process(case: tuple[str, dict], updates: int, workers: int) -> float:
 
         learner.callbacks.append(Stamp())
         learner.learn()
-        # The median time of one update after the first (no scene loading, no first batch of 10): robust to
-        # the bursts of a shared machine, and the same statistic as over ROS.
-        return float(np.median(np.diff(stamps)))
+        # The updates after the first (no scene loading, no first batch of 10), as over ROS.
+        return np.diff(stamps)
     finally:
         close = getattr(executor, "close", None)
         if close:
             close()
 
 
-def over_ros(case: tuple[str, dict], updates: int, executors: int, log_dir: Path) -> float:
-    """Training wall time per update [s] over ROS: learner + ``executors`` executor processes."""
+def over_ros(case: tuple[str, dict], updates: int, executors: int, log_dir: Path) -> np.ndarray:
+    """The wall time [s] of each update after the first over ROS: learner + ``executors`` executor
+    processes."""
     import rclpy
     import yaml
     from rclpy.executors import SingleThreadedExecutor
@@ -256,7 +261,7 @@ def over_ros(case: tuple[str, dict], updates: int, executors: int, log_dir: Path
         # wall_time runs from the learner's start of training (initial evaluation included).
         # As in-process: from the end of the first update to the end of the last (the executors' first
         # request loads their scene; the first update runs 10 roll-outs).
-        return float(np.median(np.diff([u.wall_time for u in updates_seen])))
+        return np.diff([u.wall_time for u in updates_seen])
     finally:
         for p in procs:
             p.stop()
@@ -265,16 +270,29 @@ def over_ros(case: tuple[str, dict], updates: int, executors: int, log_dir: Path
         context.try_shutdown()
 
 
-def _measure(name: str, case: tuple[str, dict], updates: int, round_trips: int,
-             log_dir: Path) -> dict[str, Any]:
-    """One repeat of every measurement of a case, in a row (so that a drift of the machine hits all alike)."""
+def _measure(name: str, case: tuple[str, dict], updates: int, round_trips: int, log_dir: Path,
+             ros_first: bool = False) -> dict[str, Any]:
+    """One repeat of every measurement of a case, in a row (so that a drift of the machine hits all alike);
+    ``ros_first`` runs the ROS trainings before the in-process ones (repeats alternate, so that a drift
+    within a repeat does not favour either side)."""
     per_update_rollouts = 6  # 5 new (after the first update: 5 reused) + 1 noiseless evaluation
-    row: dict[str, Any] = {"floor": floor(case, round_trips)}
-    row["in_process_s_per_update"] = in_process(case, updates, 1)
-    if case[0] == "dog":
-        row["in_process_2_workers_s_per_update"] = in_process(case, updates, 2)
-    for n in (1, 2):
-        row[f"ros_{n}_executors_s_per_update"] = over_ros(case, updates, n, log_dir)
+    row: dict[str, Any] = {"floor": floor(case, round_trips), "ros_first": ros_first}
+    times: dict[str, np.ndarray] = {}
+
+    def local() -> None:
+        times["in_process"] = in_process(case, updates, 1)
+        if case[0] == "dog":
+            times["in_process_2_workers"] = in_process(case, updates, 2)
+
+    def ros() -> None:
+        for n in (1, 2):
+            times[f"ros_{n}_executors"] = over_ros(case, updates, n, log_dir)
+
+    for part in ((ros, local) if ros_first else (local, ros)):
+        part()
+    for key, t in times.items():
+        row[f"{key}_s_per_update"] = float(np.median(t))
+    row["update_s"] = {key: t.tolist() for key, t in times.items()}
     ros_cost = (row["ros_1_executors_s_per_update"] - row["in_process_s_per_update"]) / per_update_rollouts
     row["ros_cost_ms_per_rollout"] = 1e3 * ros_cost
     row["ros_cost_over_floor"] = row["ros_cost_ms_per_rollout"] / row["floor"]["round_trip_ms_median"]
@@ -296,6 +314,24 @@ def _measure(name: str, case: tuple[str, dict], updates: int, round_trips: int,
     return row
 
 
+def pooled_ratio(repeats: list[dict[str, Any]], num: str, den: str, seed: int = 0,
+                 resamples: int = 2000) -> dict[str, float]:
+    """The median update time of ``num`` over that of ``den``, each pooled over every update of every repeat,
+    with a 90 % bootstrap interval that resamples whole repeats (a repeat's updates share its machine
+    state)."""
+    rng = np.random.default_rng(seed)
+
+    def ratio(idx: np.ndarray) -> float:
+        a = np.concatenate([repeats[i]["update_s"][num] for i in idx])
+        b = np.concatenate([repeats[i]["update_s"][den] for i in idx])
+        return float(np.median(a) / np.median(b))
+
+    n = len(repeats)
+    boot = [ratio(rng.integers(0, n, n)) for _ in range(resamples)]
+    return {"ratio": ratio(np.arange(n)), "low_90": float(np.percentile(boot, 5)),
+            "high_90": float(np.percentile(boot, 95))}
+
+
 def run(args: argparse.Namespace) -> int:
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
@@ -306,7 +342,8 @@ def run(args: argparse.Namespace) -> int:
     for name in args.cases:
         case = names[name]
         updates = args.dog_updates if case[0] == "dog" else args.updates
-        repeats = [_measure(name, case, updates, args.round_trips, log_dir) for _ in range(args.repeats)]
+        repeats = [_measure(name, case, updates, args.round_trips, log_dir, ros_first=bool(i % 2))
+                   for i in range(args.repeats)]
         row: dict[str, Any] = {"case": name, "updates": updates, "repeats": repeats}
         for key in ("in_process_s_per_update", "ros_1_executors_s_per_update", "ros_2_executors_s_per_update",
                     "ros_cost_ms_per_rollout", "ros_cost_over_floor", "ros_1_over_in_process",
@@ -314,14 +351,22 @@ def run(args: argparse.Namespace) -> int:
             row[key] = float(np.median([r[key] for r in repeats]))
         floors = [r["floor"]["round_trip_ms_median"] for r in repeats]
         row["floor_round_trip_ms_median"] = float(np.median(floors))
+        row["pooled_ros_1_over_in_process"] = pooled_ratio(repeats, "ros_1_executors", "in_process")
+        row["pooled_ros_2_over_1_rollouts_per_s"] = pooled_ratio(repeats, "ros_1_executors",
+                                                                 "ros_2_executors")
         results.append(row)
     print("\nmedian over repeats (targets: ROS cost <= 1.5x floor for the arm; dog: ROS 1 exec within 5 % of"
           " in-process, 2 exec >= 1.6x the roll-outs/s of 1):")
     for row in results:
+        p1, p2 = row["pooled_ros_1_over_in_process"], row["pooled_ros_2_over_1_rollouts_per_s"]
         print(f"  {row['case']:<11} floor {row['floor_round_trip_ms_median']:.2f} ms, ROS cost "
               f"{row['ros_cost_ms_per_rollout']:.2f} ms/roll-out = {row['ros_cost_over_floor']:.2f}x floor, "
               f"ROS 1 exec / in-process {row['ros_1_over_in_process']:.3f}, "
               f"2 vs 1 executors {row['ros_2_over_1_rollouts_per_s']:.2f}x")
+        print(f"  {'':<11} pooled over every update of every repeat: ROS 1 exec / in-process "
+              f"{p1['ratio']:.3f} "
+              f"(90 % interval {p1['low_90']:.3f}-{p1['high_90']:.3f}), 2 vs 1 executors {p2['ratio']:.2f}x "
+              f"({p2['low_90']:.2f}-{p2['high_90']:.2f})")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"results": results}, indent=2))
