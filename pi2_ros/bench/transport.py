@@ -10,9 +10,9 @@ Measures in one run, on this machine:
 - the ROS cost per roll-out, (ROS - in-process) wall time per update / roll-outs per update, against the
   floor for the same message sizes.
 
-Every figure is given per repeat and as the median over repeats; the ratios also pooled over every update
-of every repeat, with a 90 % bootstrap interval over repeats (:func:`pooled_ratio`). Repeats alternate
-which side trains first.
+Every figure is given per repeat and as the median over repeats. Repeats alternate which side trains
+first, and the ratios are also given as the geometric mean over repeats and pooled over every update, with
+90 % bootstrap intervals (:mod:`pi2_ros.bench.paired`).
 
 Over ROS, the learner and the executors are separate processes started through their ros2 run entry
 points (as ``pi2 train`` does); the learner's wall time comes from its PolicyUpdate messages.
@@ -31,6 +31,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from pi2_ros.bench.paired import paired_ratio, pooled_ratio
 
 CASES = [("viapoint", {"n_dofs": 10}), ("viapoint", {"n_dofs": 50}), ("dog", {})]
 
@@ -314,24 +316,6 @@ def _measure(name: str, case: tuple[str, dict], updates: int, round_trips: int, 
     return row
 
 
-def pooled_ratio(repeats: list[dict[str, Any]], num: str, den: str, seed: int = 0,
-                 resamples: int = 2000) -> dict[str, float]:
-    """The median update time of ``num`` over that of ``den``, each pooled over every update of every repeat,
-    with a 90 % bootstrap interval that resamples whole repeats (a repeat's updates share its machine
-    state)."""
-    rng = np.random.default_rng(seed)
-
-    def ratio(idx: np.ndarray) -> float:
-        a = np.concatenate([repeats[i]["update_s"][num] for i in idx])
-        b = np.concatenate([repeats[i]["update_s"][den] for i in idx])
-        return float(np.median(a) / np.median(b))
-
-    n = len(repeats)
-    boot = [ratio(rng.integers(0, n, n)) for _ in range(resamples)]
-    return {"ratio": ratio(np.arange(n)), "low_90": float(np.percentile(boot, 5)),
-            "high_90": float(np.percentile(boot, 95))}
-
-
 def run(args: argparse.Namespace) -> int:
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
@@ -351,22 +335,26 @@ def run(args: argparse.Namespace) -> int:
             row[key] = float(np.median([r[key] for r in repeats]))
         floors = [r["floor"]["round_trip_ms_median"] for r in repeats]
         row["floor_round_trip_ms_median"] = float(np.median(floors))
-        row["pooled_ros_1_over_in_process"] = pooled_ratio(repeats, "ros_1_executors", "in_process")
-        row["pooled_ros_2_over_1_rollouts_per_s"] = pooled_ratio(repeats, "ros_1_executors",
-                                                                 "ros_2_executors")
+        times = {key: [r["update_s"][key] for r in repeats] for key in repeats[0]["update_s"]}
+        medians = {key: [r[f"{key}_s_per_update"] for r in repeats] for key in times}
+        row["paired_ros_1_over_in_process"] = paired_ratio(medians["ros_1_executors"], medians["in_process"])
+        row["pooled_ros_1_over_in_process"] = pooled_ratio(times["ros_1_executors"], times["in_process"])
+        row["paired_ros_2_over_1_rollouts_per_s"] = paired_ratio(medians["ros_1_executors"],
+                                                                 medians["ros_2_executors"])
         results.append(row)
     print("\nmedian over repeats (targets: ROS cost <= 1.5x floor for the arm; dog: ROS 1 exec within 5 % of"
           " in-process, 2 exec >= 1.6x the roll-outs/s of 1):")
     for row in results:
-        p1, p2 = row["pooled_ros_1_over_in_process"], row["pooled_ros_2_over_1_rollouts_per_s"]
+        g1, p1, g2 = (row["paired_ros_1_over_in_process"], row["pooled_ros_1_over_in_process"],
+                      row["paired_ros_2_over_1_rollouts_per_s"])
         print(f"  {row['case']:<11} floor {row['floor_round_trip_ms_median']:.2f} ms, ROS cost "
               f"{row['ros_cost_ms_per_rollout']:.2f} ms/roll-out = {row['ros_cost_over_floor']:.2f}x floor, "
               f"ROS 1 exec / in-process {row['ros_1_over_in_process']:.3f}, "
               f"2 vs 1 executors {row['ros_2_over_1_rollouts_per_s']:.2f}x")
-        print(f"  {'':<11} pooled over every update of every repeat: ROS 1 exec / in-process "
-              f"{p1['ratio']:.3f} "
-              f"(90 % interval {p1['low_90']:.3f}-{p1['high_90']:.3f}), 2 vs 1 executors {p2['ratio']:.2f}x "
-              f"({p2['low_90']:.2f}-{p2['high_90']:.2f})")
+        print(f"  {'':<11} geometric mean over repeats: ROS 1 exec / in-process {g1['ratio']:.3f} "
+              f"(90 % interval {g1['low_90']:.3f}-{g1['high_90']:.3f}; pooled updates {p1['ratio']:.3f}, "
+              f"{p1['low_90']:.3f}-{p1['high_90']:.3f}), 2 vs 1 executors {g2['ratio']:.2f}x "
+              f"({g2['low_90']:.2f}-{g2['high_90']:.2f})")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"results": results}, indent=2))
