@@ -53,3 +53,12 @@ def test_paired_ratio_refuses_bad_series(variant, baseline, reason):
 def test_pooled_ratio_refuses_unequal_pair_counts():
     with pytest.raises(ValueError, match="as many pairs"):
         pooled_ratio([[1.0]], [[1.0], [2.0]])
+
+
+def test_median_interval_brackets_the_median_and_refuses_nan():
+    from pi2_ros.bench.paired import median_interval
+
+    r = median_interval([1.0, -0.5, 2.0, 0.7, 1.2])
+    assert r["median"] == 1.0 and r["repeats"] == 5 and r["low_90"] <= 1.0 <= r["high_90"]
+    with pytest.raises(ValueError, match="finite"):
+        median_interval([1.0, float("nan")])

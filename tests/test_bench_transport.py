@@ -34,6 +34,7 @@ def test_transport_bench_measures_floor_in_process_and_ros_and_writes_json(tmp_p
     local = np.concatenate([r["update_s"]["in_process"] for r in row["repeats"]])
     assert pooled["ratio"] == pytest.approx(np.median(ros) / np.median(local))
     assert pooled["low_90"] <= pooled["ratio"] <= pooled["high_90"]
+    assert row["ros_cost_over_floor_interval"]["median"] == pytest.approx(row["ros_cost_over_floor"])
     ratios = [r["ros_1_over_in_process"] for r in row["repeats"]]
     assert row["paired_ros_1_over_in_process"]["ratio"] == pytest.approx(np.sqrt(ratios[0] * ratios[1]))
     assert "median over repeats" in capsys.readouterr().out

@@ -10,7 +10,8 @@ other, alternating which goes first (ABBA), and reports:
 - :func:`pooled_ratio` -- the median of every update of the variant over the median of every update of the
   baseline, pooled over all pairs;
 
-each with a 90 % bootstrap interval that resamples whole pairs (a pair's updates share the machine's state),
+and :func:`median_interval` for a figure that is a difference, not a ratio (it may be negative); each with
+a 90 % bootstrap interval that resamples whole pairs (a pair's updates share the machine's state),
 drawn from a seeded generator so the same figures give the same interval.
 """
 
@@ -67,3 +68,16 @@ def pooled_ratio(variant: Sequence[Sequence[float]], baseline: Sequence[Sequence
         return float(num / np.median(np.concatenate([b[i] for i in idx])))
 
     return _interval(len(a), estimate, seed)
+
+
+def median_interval(values: Sequence[float], seed: int = 0) -> dict[str, float]:
+    """The median of one figure per repeat, with a 90 % bootstrap interval over repeats.
+
+    Returns ``{"median", "low_90", "high_90", "repeats"}``.
+    """
+    x = np.asarray(values, dtype=float)
+    if x.ndim != 1 or x.size == 0 or not np.all(np.isfinite(x)):
+        raise ValueError(f"need a non-empty series of finite values, got {x!r}")
+    out = _interval(x.size, lambda idx: float(np.median(x[idx])), seed)
+    return {"median": out["ratio"], "low_90": out["low_90"], "high_90": out["high_90"], "repeats": x.size}
+

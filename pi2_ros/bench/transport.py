@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from pi2_ros.bench.paired import paired_ratio, pooled_ratio
+from pi2_ros.bench.paired import median_interval, paired_ratio, pooled_ratio
 
 CASES = [("viapoint", {"n_dofs": 10}), ("viapoint", {"n_dofs": 50}), ("dog", {})]
 
@@ -337,6 +337,7 @@ def run(args: argparse.Namespace) -> int:
         row["floor_round_trip_ms_median"] = float(np.median(floors))
         times = {key: [r["update_s"][key] for r in repeats] for key in repeats[0]["update_s"]}
         medians = {key: [r[f"{key}_s_per_update"] for r in repeats] for key in times}
+        row["ros_cost_over_floor_interval"] = median_interval([r["ros_cost_over_floor"] for r in repeats])
         row["paired_ros_1_over_in_process"] = paired_ratio(medians["ros_1_executors"], medians["in_process"])
         row["pooled_ros_1_over_in_process"] = pooled_ratio(times["ros_1_executors"], times["in_process"])
         row["paired_ros_2_over_1_rollouts_per_s"] = paired_ratio(medians["ros_1_executors"],
@@ -351,6 +352,9 @@ def run(args: argparse.Namespace) -> int:
               f"{row['ros_cost_ms_per_rollout']:.2f} ms/roll-out = {row['ros_cost_over_floor']:.2f}x floor, "
               f"ROS 1 exec / in-process {row['ros_1_over_in_process']:.3f}, "
               f"2 vs 1 executors {row['ros_2_over_1_rollouts_per_s']:.2f}x")
+        c = row["ros_cost_over_floor_interval"]
+        print(f"  {'':<11} ROS cost / floor {c['median']:.2f}x, 90 % interval "
+              f"{c['low_90']:.2f}-{c['high_90']:.2f}x")
         print(f"  {'':<11} geometric mean over repeats: ROS 1 exec / in-process {g1['ratio']:.3f} "
               f"(90 % interval {g1['low_90']:.3f}-{g1['high_90']:.3f}; pooled updates {p1['ratio']:.3f}, "
               f"{p1['low_90']:.3f}-{p1['high_90']:.3f}), 2 vs 1 executors {g2['ratio']:.2f}x "
