@@ -38,3 +38,25 @@ def test_transport_bench_measures_floor_in_process_and_ros_and_writes_json(tmp_p
     ratios = [r["ros_1_over_in_process"] for r in row["repeats"]]
     assert row["paired_ros_1_over_in_process"]["ratio"] == pytest.approx(np.sqrt(ratios[0] * ratios[1]))
     assert "median over repeats" in capsys.readouterr().out
+
+
+def test_block_medians_leave_out_the_update_that_spans_the_other_sides_turn():
+    from pi2_ros.bench.transport import block_medians
+
+    # blocks of 3 updates; between blocks the other side had its turn (a 100-s gap)
+    stamps = [0.0, 1.0, 2.0, 102.0, 104.0, 106.0]
+    assert block_medians(stamps, 3) == [1.0, 2.0]
+
+
+@pytest.mark.timeout(300)
+def test_interleaved_transport_bench_takes_turns_block_by_block(tmp_path):
+    from pi2_ros.cli import main
+
+    out = tmp_path / "interleaved.json"
+    code = main(["bench", "transport", "--cases", "viapoint10", "--interleave", "3", "--repeats", "2",
+                 "--json", str(out)])
+    assert code == 0
+    (row,) = json.loads(out.read_text())["results"]
+    assert len(row["ros_block_median_s"]) == len(row["in_process_block_median_s"]) == 2
+    ratios = [a / b for a, b in zip(row["ros_block_median_s"], row["in_process_block_median_s"], strict=True)]
+    assert row["ros_1_over_in_process"]["ratio"] == pytest.approx(np.sqrt(ratios[0] * ratios[1]))

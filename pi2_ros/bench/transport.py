@@ -44,6 +44,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--round-trips", type=int, default=200, help="bare round trips per message size")
     parser.add_argument("--repeats", type=int, default=3, help="repeats of every measurement of a case")
     parser.add_argument(
+        "--interleave", type=int, metavar="BLOCK",
+        help="instead of whole runs: one learner over ROS (1 executor) and one in-process take turns, BLOCK "
+             "updates each, --repeats pairs of blocks (ABBA); compares the blocks' median update times",
+    )
+    parser.add_argument(
         "--cases",
         nargs="+",
         default=["viapoint10", "viapoint50", "dog"],
@@ -272,6 +277,124 @@ def over_ros(case: tuple[str, dict], updates: int, executors: int, log_dir: Path
         context.try_shutdown()
 
 
+class _Pace:
+    """Makes a learner take turns with the bench (``--interleave``): it waits for the file ``go_<k>`` before
+    its block k of ``block`` updates, writes ``paused_<k+1>`` after it, and writes the perf_counter stamp of
+    every update to ``stamps.json`` at the end."""
+
+    def __init__(self, block: int, folder: Path) -> None:
+        self.block, self.folder, self.stamps, self.k = block, folder, [], 0
+
+    def _wait(self) -> None:
+        go = self.folder / f"go_{self.k}"
+        while not go.exists():
+            time.sleep(0.002)  # the other side's first update, which waits for this, is not counted
+
+    def on_start(self, learner: Any) -> None:
+        self._wait()
+
+    def on_update(self, learner: Any, info: Any) -> None:
+        self.stamps.append(time.perf_counter())
+        if (info.update + 1) % self.block == 0 and info.update + 1 < learner.config.n_updates:
+            self.k += 1
+            (self.folder / f"paused_{self.k}").touch()
+            self._wait()
+
+    def on_end(self, learner: Any) -> None:
+        (self.folder / "stamps.json").write_text(json.dumps(self.stamps))
+
+    def on_rollouts(self, *args: Any) -> None:
+        pass
+
+
+def paced_main() -> int:
+    """The learner node, paced by the bench (``--interleave``; PI2_BENCH_BLOCK, PI2_BENCH_DIR). Bench only."""
+    from pi2_ros.learner_node import DESCRIPTION, PARAMS, LearnerNode
+    from pi2_ros.node_main import run_node
+
+    pace = _Pace(int(os.environ["PI2_BENCH_BLOCK"]), Path(os.environ["PI2_BENCH_DIR"]))
+
+    class Paced(LearnerNode):
+        def __init__(self) -> None:
+            super().__init__()
+            self.learner.callbacks.append(pace)
+
+    return run_node(Paced, "pi2 bench transport (paced learner)", DESCRIPTION, PARAMS)
+
+
+def block_medians(stamps: list[float], block: int) -> list[float]:
+    """Per block of ``block`` updates, the median time of its updates but the first (whose time spans the
+    other side's turn); ``stamps[u]`` is when update u ended."""
+    out = []
+    for start in range(0, len(stamps) - block + 1, block):
+        out.append(float(np.median(np.diff(stamps[start:start + block]))))
+    return out
+
+
+def interleaved(case: tuple[str, dict], block: int, pairs: int, log_dir: Path) -> dict[str, Any]:
+    """ROS (1 executor) and in-process training taking turns block by block, ABBA (``--interleave``)."""
+    import yaml
+
+    from pi2_ros.core.executors import SerialExecutor
+    from pi2_ros.core.learner import Callback
+    from pi2_ros.learner_node import default_parameters, run_config_from_parameters
+    from pi2_ros.processes import NodeProcess, ros2_run_path
+    from pi2_ros.run_config import build_learner
+    from pi2_ros.train import EXECUTORS
+    from pi2_sim.tasks import make_task
+
+    n_updates = block * pairs
+    folder = Path(tempfile.mkdtemp(prefix="pace-", dir=log_dir))
+    params = {**case_parameters(case, n_updates), "min_executors": 1, "run_id": f"bench-paced-{case[0]}",
+              "heartbeat_timeout": 60.0}  # the learner does not spin while the other side has its turn
+    params_file = folder / "params.yaml"
+    params_file.write_text(yaml.safe_dump({"pi2_learner": {"ros__parameters": params}}))
+    package, exe = EXECUTORS[case[0]]
+    config = run_config_from_parameters({**default_parameters(), **case_parameters(case, n_updates)})
+    task = make_task(case[0], case[1])
+    local = build_learner(config, task, SerialExecutor(task))
+    local_stamps: list[float] = []
+
+    class Stamp(Callback):
+        def on_update(self, learner: Any, info: Any) -> None:
+            local_stamps.append(time.perf_counter())
+
+    local.callbacks.append(Stamp())
+    learner = NodeProcess(
+        "paced_learner",
+        [sys.executable, "-c",
+         "import sys; from pi2_ros.bench.transport import paced_main; sys.exit(paced_main())",
+         "--ros-args", "--params-file", str(params_file)],
+        log_path=folder / "learner.log", env={"PI2_BENCH_BLOCK": str(block), "PI2_BENCH_DIR": str(folder)},
+    )
+    executor = NodeProcess(exe, [str(ros2_run_path(package, exe)), "--ros-args", "-p",
+                                 f"executor_id:=bench_paced_{exe}"], log_path=folder / "executor.log")
+    try:
+        k = 0
+        for j in range(pairs):
+            for side in (("ros", "local") if j % 2 == 0 else ("local", "ros")):
+                if side == "local":
+                    local.learn(block)
+                    continue
+                (folder / f"go_{k}").touch()
+                k += 1
+                done = folder / (f"paused_{k}" if k < pairs else "stamps.json")
+                deadline = time.monotonic() + 600
+                while not done.exists():
+                    if not learner.alive() or time.monotonic() > deadline:
+                        raise RuntimeError(f"paced learner stopped: {learner.output()[-2000:]}")
+                    time.sleep(0.002)
+        if learner.wait(60) != 0:
+            raise RuntimeError(f"paced learner failed: {learner.output()[-2000:]}")
+        ros_stamps = json.loads((folder / "stamps.json").read_text())
+    finally:
+        learner.stop()
+        executor.stop()
+    ros, here = block_medians(ros_stamps, block), block_medians(local_stamps, block)
+    return {"block": block, "pairs": pairs, "ros_block_median_s": ros, "in_process_block_median_s": here,
+            "ros_1_over_in_process": paired_ratio(ros, here)}
+
+
 def _measure(name: str, case: tuple[str, dict], updates: int, round_trips: int, log_dir: Path,
              ros_first: bool = False) -> dict[str, Any]:
     """One repeat of every measurement of a case, in a row (so that a drift of the machine hits all alike);
@@ -323,6 +446,18 @@ def run(args: argparse.Namespace) -> int:
     log_dir = Path(tempfile.mkdtemp(prefix="pi2-bench-transport-"))
     names = {"viapoint10": CASES[0], "viapoint50": CASES[1], "dog": CASES[2]}
     results = []
+    if args.interleave:
+        for name in args.cases:
+            row = {"case": name, **interleaved(names[name], args.interleave, args.repeats, log_dir)}
+            r = row["ros_1_over_in_process"]
+            print(f"{name}: ROS 1 executor / in-process, median update of neighbouring "
+                  f"{args.interleave}-update blocks: {r['ratio']:.3f} (90 % interval {r['low_90']:.3f}-"
+                  f"{r['high_90']:.3f}, {r['pairs']} pairs)", flush=True)
+            results.append(row)
+        if args.json:
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+            args.json.write_text(json.dumps({"results": results}, indent=2))
+        return 0
     for name in args.cases:
         case = names[name]
         updates = args.dog_updates if case[0] == "dog" else args.updates
