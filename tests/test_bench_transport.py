@@ -57,6 +57,24 @@ def test_interleaved_transport_bench_takes_turns_block_by_block(tmp_path):
                  "--json", str(out)])
     assert code == 0
     (row,) = json.loads(out.read_text())["results"]
-    assert len(row["ros_block_median_s"]) == len(row["in_process_block_median_s"]) == 2
-    ratios = [a / b for a, b in zip(row["ros_block_median_s"], row["in_process_block_median_s"], strict=True)]
-    assert row["ros_1_over_in_process"]["ratio"] == pytest.approx(np.sqrt(ratios[0] * ratios[1]))
+    assert row["rounds"] == 2 and len(row["pairs"]) == 8  # 4 blocks a side per round: 4 pairs
+    ratios = np.array([a / b for a, b in row["pairs"]])
+    geo = [np.exp(np.log(ratios[:4]).mean()), np.exp(np.log(ratios[4:]).mean())]
+    assert row["round_ratios"] == pytest.approx(geo)
+    assert row["ratio"]["ratio"] == pytest.approx(np.sqrt(geo[0] * geo[1]))
+    assert row["compare"] == "in-process" and row["sides_executors"] == [1, 0]
+    assert row["executors_used"] == [[1, 0], [1, 0]]
+
+
+@pytest.mark.timeout(300)
+def test_interleaved_executor_comparison_runs_two_ros_groups_apart(tmp_path):
+    from pi2_ros.cli import main
+
+    out = tmp_path / "executors.json"
+    code = main(["bench", "transport", "--cases", "viapoint10", "--interleave", "3", "--repeats", "1",
+                 "--compare", "executors", "--json", str(out)])
+    assert code == 0
+    (row,) = json.loads(out.read_text())["results"]
+    assert row["sides_executors"] == [1, 2] and len(row["pairs"]) == 4
+    assert row["executors_used"] == [[1, 2]]  # each learner saw only its own executors (separate domains)
+    assert row["ratio"]["ratio"] > 0

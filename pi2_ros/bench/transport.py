@@ -24,9 +24,11 @@ import argparse
 import json
 import os
 import random
+import re
 import sys
 import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -45,8 +47,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--repeats", type=int, default=3, help="repeats of every measurement of a case")
     parser.add_argument(
         "--interleave", type=int, metavar="BLOCK",
-        help="instead of whole runs: one learner over ROS (1 executor) and one in-process take turns, BLOCK "
-             "updates each, --repeats pairs of blocks (ABBA); compares the blocks' median update times",
+        help="instead of whole runs: two sides (see --compare), in fresh processes every round, take turns, "
+             "BLOCK updates each, 4 blocks a side (ABBA), in --repeats rounds",
+    )
+    parser.add_argument(
+        "--compare", choices=["in-process", "executors"], default="in-process",
+        help="with --interleave: ROS with 1 executor against in-process training, or 1 executor against 2",
     )
     parser.add_argument(
         "--cases",
@@ -291,6 +297,7 @@ class _Pace:
             time.sleep(0.002)  # the other side's first update, which waits for this, is not counted
 
     def on_start(self, learner: Any) -> None:
+        (self.folder / "ready").touch()  # set up, scene loaded, initial evaluation done
         self._wait()
 
     def on_update(self, learner: Any, info: Any) -> None:
@@ -322,6 +329,25 @@ def paced_main() -> int:
     return run_node(Paced, "pi2 bench transport (paced learner)", DESCRIPTION, PARAMS)
 
 
+def paced_local_main() -> int:
+    """In-process training (serial executor) in a process of its own, paced like :func:`paced_main`
+    (PI2_BENCH_CASE: the case as JSON, PI2_BENCH_UPDATES). Bench only."""
+    from pi2_ros.core.executors import SerialExecutor
+    from pi2_ros.learner_node import default_parameters, run_config_from_parameters
+    from pi2_ros.run_config import build_learner
+    from pi2_sim.tasks import make_task
+
+    name, params = json.loads(os.environ["PI2_BENCH_CASE"])
+    case = (name, params)
+    config = run_config_from_parameters(
+        {**default_parameters(), **case_parameters(case, int(os.environ["PI2_BENCH_UPDATES"]))})
+    task = make_task(name, params)
+    learner = build_learner(config, task, SerialExecutor(task))
+    learner.callbacks.append(_Pace(int(os.environ["PI2_BENCH_BLOCK"]), Path(os.environ["PI2_BENCH_DIR"])))
+    learner.learn()
+    return 0
+
+
 def block_medians(stamps: list[float], block: int) -> list[float]:
     """Per block of ``block`` updates, the median time of its updates but the first (whose time spans the
     other side's turn); ``stamps[u]`` is when update u ended."""
@@ -331,68 +357,103 @@ def block_medians(stamps: list[float], block: int) -> list[float]:
     return out
 
 
-def interleaved(case: tuple[str, dict], block: int, pairs: int, log_dir: Path) -> dict[str, Any]:
-    """ROS (1 executor) and in-process training taking turns block by block, ABBA (``--interleave``)."""
+def _bench_python(function: str, argv: Sequence[str] = ()) -> list[str]:
+    return [sys.executable, "-c", f"import sys; from pi2_ros.bench.transport import {function}; "
+            f"sys.exit({function}())", *argv]
+
+
+def interleaved_round(case: tuple[str, dict], block: int, blocks: int, folder: Path,
+                      sides: tuple[int, int] = (1, 0)) -> tuple[list[tuple[float, float]], list[int]]:
+    """One round of ``--interleave``: two sides in fresh processes take turns, ``blocks`` blocks of ``block``
+    updates each, ABBA. A side is a number of executors: n > 0 is a paced learner node with n executors in a
+    ROS domain of its own, 0 the paced in-process learner. Returns (first side, second side) median update
+    times [s] per pair of neighbouring blocks, and per side how many executors its learner used (from its
+    "done" line; 0 in-process)."""
     import yaml
 
-    from pi2_ros.core.executors import SerialExecutor
-    from pi2_ros.core.learner import Callback
-    from pi2_ros.learner_node import default_parameters, run_config_from_parameters
     from pi2_ros.processes import NodeProcess, ros2_run_path
-    from pi2_ros.run_config import build_learner
     from pi2_ros.train import EXECUTORS
-    from pi2_sim.tasks import make_task
 
-    n_updates = block * pairs
-    folder = Path(tempfile.mkdtemp(prefix="pace-", dir=log_dir))
-    params = {**case_parameters(case, n_updates), "min_executors": 1, "run_id": f"bench-paced-{case[0]}",
-              "heartbeat_timeout": 60.0}  # the learner does not spin while the other side has its turn
-    params_file = folder / "params.yaml"
-    params_file.write_text(yaml.safe_dump({"pi2_learner": {"ros__parameters": params}}))
+    n_updates = block * blocks
     package, exe = EXECUTORS[case[0]]
-    config = run_config_from_parameters({**default_parameters(), **case_parameters(case, n_updates)})
-    task = make_task(case[0], case[1])
-    local = build_learner(config, task, SerialExecutor(task))
-    local_stamps: list[float] = []
-
-    class Stamp(Callback):
-        def on_update(self, learner: Any, info: Any) -> None:
-            local_stamps.append(time.perf_counter())
-
-    local.callbacks.append(Stamp())
-    learner = NodeProcess(
-        "paced_learner",
-        [sys.executable, "-c",
-         "import sys; from pi2_ros.bench.transport import paced_main; sys.exit(paced_main())",
-         "--ros-args", "--params-file", str(params_file)],
-        log_path=folder / "learner.log", env={"PI2_BENCH_BLOCK": str(block), "PI2_BENCH_DIR": str(folder)},
-    )
-    executor = NodeProcess(exe, [str(ros2_run_path(package, exe)), "--ros-args", "-p",
-                                 f"executor_id:=bench_paced_{exe}"], log_path=folder / "executor.log")
+    base_env = {"PI2_BENCH_BLOCK": str(block), "PI2_BENCH_UPDATES": str(n_updates),
+                "PI2_BENCH_CASE": json.dumps(list(case))}
+    domain = int(os.environ.get("ROS_DOMAIN_ID", "0"))
+    names = [f"side{i}" for i in range(2)]
+    dirs = {name: folder / name for name in names}
+    procs: dict[str, Any] = {}
+    helpers: list[Any] = []
     try:
-        k = 0
-        for j in range(pairs):
-            for side in (("ros", "local") if j % 2 == 0 else ("local", "ros")):
-                if side == "local":
-                    local.learn(block)
-                    continue
-                (folder / f"go_{k}").touch()
-                k += 1
-                done = folder / (f"paused_{k}" if k < pairs else "stamps.json")
+        for i, (name, n) in enumerate(zip(names, sides, strict=True)):
+            dirs[name].mkdir(parents=True)
+            env = {**base_env, "PI2_BENCH_DIR": str(dirs[name])}
+            if n == 0:
+                procs[name] = NodeProcess(f"paced_local_{i}", _bench_python("paced_local_main"),
+                                          log_path=folder / f"{name}.log", env=env)
+                continue
+            env["ROS_DOMAIN_ID"] = str((domain + 1 + i) % 102)  # the two ROS sides must not see each other
+            params = {**case_parameters(case, n_updates), "min_executors": n,
+                      "run_id": f"bench-paced-{folder.name}-{name}",
+                      "heartbeat_timeout": 60.0}  # a learner does not spin while the other side has its turn
+            params_file = folder / f"{name}.yaml"
+            params_file.write_text(yaml.safe_dump({"pi2_learner": {"ros__parameters": params}}))
+            for e in range(n):
+                helpers.append(NodeProcess(
+                    f"{exe}_{i}_{e}", [str(ros2_run_path(package, exe)), "--ros-args", "-p",
+                                       f"executor_id:=bench_paced_{exe}_{folder.name}_{i}_{e}"],
+                    log_path=folder / f"{name}_executor{e}.log", env=env))
+            argv = _bench_python("paced_main", ["--ros-args", "--params-file", str(params_file)])
+            procs[name] = NodeProcess(f"paced_learner_{i}", argv, log_path=folder / f"{name}.log", env=env)
+        deadline = time.monotonic() + 120
+        while not all((d / "ready").exists() for d in dirs.values()):  # neither side starts up during a turn
+            for name in names:
+                if not procs[name].alive() or time.monotonic() > deadline:
+                    raise RuntimeError(f"paced {name} did not start: {procs[name].output()[-2000:]}")
+            time.sleep(0.01)
+        turns = dict.fromkeys(names, 0)
+        for j in range(blocks):
+            for name in (names if j % 2 == 0 else names[::-1]):
+                k = turns[name]
+                (dirs[name] / f"go_{k}").touch()
+                turns[name] = k = k + 1
+                done = dirs[name] / (f"paused_{k}" if k < blocks else "stamps.json")
                 deadline = time.monotonic() + 600
                 while not done.exists():
-                    if not learner.alive() or time.monotonic() > deadline:
-                        raise RuntimeError(f"paced learner stopped: {learner.output()[-2000:]}")
+                    if not procs[name].alive() or time.monotonic() > deadline:
+                        raise RuntimeError(f"paced {name} stopped: {procs[name].output()[-2000:]}")
                     time.sleep(0.002)
-        if learner.wait(60) != 0:
-            raise RuntimeError(f"paced learner failed: {learner.output()[-2000:]}")
-        ros_stamps = json.loads((folder / "stamps.json").read_text())
+        for name in names:
+            if procs[name].wait(60) != 0:
+                raise RuntimeError(f"paced {name} failed: {procs[name].output()[-2000:]}")
+        stamps = [json.loads((dirs[name] / "stamps.json").read_text()) for name in names]
+        used = []
+        for name, n in zip(names, sides, strict=True):
+            found = re.search(r"roll-outs per executor \{([^}]*)\}", procs[name].output()) if n else None
+            used.append(found.group(1).count(":") if found else 0)
     finally:
-        learner.stop()
-        executor.stop()
-    ros, here = block_medians(ros_stamps, block), block_medians(local_stamps, block)
-    return {"block": block, "pairs": pairs, "ros_block_median_s": ros, "in_process_block_median_s": here,
-            "ros_1_over_in_process": paired_ratio(ros, here)}
+        for p in [*procs.values(), *helpers]:
+            p.stop()
+    return list(zip(block_medians(stamps[0], block), block_medians(stamps[1], block), strict=True)), used
+
+
+def interleaved(case: tuple[str, dict], block: int, rounds: int, log_dir: Path, blocks: int = 4,
+                sides: tuple[int, int] = (1, 0)) -> dict[str, Any]:
+    """``--interleave``: ``rounds`` rounds of :func:`interleaved_round`, each with fresh processes on both
+    sides -- the same work runs up to 10 % faster or slower in one process than in another here, for the
+    process's whole life, so each side must draw its processes anew -- compared pair by pair. The ratio is
+    first side / second side (update times), its interval resamples rounds."""
+    pairs: list[tuple[float, float]] = []
+    per_round, used = [], []
+    for r in range(rounds):
+        folder = Path(tempfile.mkdtemp(prefix=f"round{r}-", dir=log_dir))
+        got, n_used = interleaved_round(case, block, blocks, folder, sides)
+        pairs += got
+        used.append(n_used)
+        per_round.append(paired_ratio([a for a, _ in got], [b for _, b in got])["ratio"])
+    return {"block": block, "rounds": rounds, "blocks_per_round": blocks, "sides_executors": list(sides),
+            "pairs": pairs, "round_ratios": per_round, "executors_used": used,
+            # pairs of one round share their processes: the interval resamples rounds
+            "ratio": paired_ratio(per_round, [1.0] * rounds)}
 
 
 def _measure(name: str, case: tuple[str, dict], updates: int, round_trips: int, log_dir: Path,
@@ -447,12 +508,17 @@ def run(args: argparse.Namespace) -> int:
     names = {"viapoint10": CASES[0], "viapoint50": CASES[1], "dog": CASES[2]}
     results = []
     if args.interleave:
+        sides = (1, 0) if args.compare == "in-process" else (1, 2)
         for name in args.cases:
-            row = {"case": name, **interleaved(names[name], args.interleave, args.repeats, log_dir)}
-            r = row["ros_1_over_in_process"]
-            print(f"{name}: ROS 1 executor / in-process, median update of neighbouring "
-                  f"{args.interleave}-update blocks: {r['ratio']:.3f} (90 % interval {r['low_90']:.3f}-"
-                  f"{r['high_90']:.3f}, {r['pairs']} pairs)", flush=True)
+            row = {"case": name, "compare": args.compare,
+                   **interleaved(names[name], args.interleave, args.repeats, log_dir,
+                                 sides=sides)}
+            r = row["ratio"]
+            what = ("ROS 1 executor / in-process, update time" if args.compare == "in-process"
+                    else "2 executors / 1 executor, roll-outs/s")
+            print(f"{name}: {what}, neighbouring {args.interleave}-update blocks: {r['ratio']:.3f} (90 % "
+                  f"interval {r['low_90']:.3f}-{r['high_90']:.3f}; {len(row['pairs'])} pairs in {r['pairs']} "
+                  f"rounds of fresh processes)", flush=True)
             results.append(row)
         if args.json:
             args.json.parent.mkdir(parents=True, exist_ok=True)
