@@ -294,7 +294,9 @@ class _Pace:
     def _wait(self) -> None:
         go = self.folder / f"go_{self.k}"
         while not go.exists():
-            time.sleep(0.002)  # the other side's first update, which waits for this, is not counted
+            # Seldom: the side that waits must not take CPU from the side that trains (two executors fill both
+            # cores). The latency lands on the first update of the next block, which is not counted.
+            time.sleep(0.02)
 
     def on_start(self, learner: Any) -> None:
         (self.folder / "ready").touch()  # set up, scene loaded, initial evaluation done
@@ -421,7 +423,7 @@ def interleaved_round(case: tuple[str, dict], block: int, blocks: int, folder: P
                 while not done.exists():
                     if not procs[name].alive() or time.monotonic() > deadline:
                         raise RuntimeError(f"paced {name} stopped: {procs[name].output()[-2000:]}")
-                    time.sleep(0.002)
+                    time.sleep(0.02)  # as in _Pace._wait
         for name in names:
             if procs[name].wait(60) != 0:
                 raise RuntimeError(f"paced {name} failed: {procs[name].output()[-2000:]}")
