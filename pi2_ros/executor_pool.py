@@ -298,7 +298,10 @@ class RosExecutorPool:
     def _wait(self, requests: list[RolloutRequest], keys: dict[tuple[int, int], int],
               pending: dict[int, _Pending], results: list[CoreResult | None], n_steps: int) -> None:
         while pending:
-            self._spin(0.01)
+            # A result wakes the spin at once; the timeout only paces the liveness and time-out checks
+            # below. Each wake-up costs the learner ~0.5 ms of CPU, which with 2 executors on 2 cores
+            # is taken from a roll-out, so wake 10 times a second, not 100.
+            self._spin(0.1)
             inbox, self._inbox[:] = list(self._inbox), []
             for kind, received, raw, inner in inbox:
                 if self.on_message is not None:

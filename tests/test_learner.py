@@ -211,6 +211,37 @@ def test_failed_rollouts_are_dropped():
     assert len(infos[0].reused) == 9
 
 
+def test_failed_prefetched_rollout_gives_the_same_run_pipelined_or_not():
+    """A failed roll-out throws away the batch the learner assembled while it ran: same run either way."""
+
+    class FailsOne:
+        def __init__(self, task):
+            self.inner = SerialExecutor(task)
+
+        def execute(self, requests):
+            out = self.inner.execute(requests)
+            return [
+                RolloutResult(r.run_id, r.update, r.index, "failed", "boom") if (r.update, r.index) == (3, 1)
+                else o
+                for r, o in zip(requests, out, strict=True)
+            ]
+
+    task = small_task()
+    plain = make_learner(seed=8, task=task, executor=FailsOne(task), n_updates=6, pipeline_evaluation=False)
+    piped = make_learner(seed=8, task=task, executor=FailsOne(task), n_updates=6)
+    assert plain.learn() == piped.learn()
+    assert np.array_equal(plain.theta, piped.theta)
+
+
+def test_reuse_buffer_coefficients_match_its_noise():
+    from pi2_ros.core.pi2 import projection_coefficients
+
+    learner = make_learner(seed=2, n_updates=3)
+    learner.learn()
+    expected = projection_coefficients(learner._reuse_eps, learner.basis, learner.control_weights)
+    assert np.array_equal(learner._reuse_coef, expected)
+
+
 def test_nan_cost_from_task_names_rollout():
     class Broken:
         def __init__(self, task):

@@ -6,7 +6,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pi2_ros.core.dmp import DMP, DMPConfig
-from pi2_ros.core.pi2 import control_costs, pi2_update, projected_noise, rollout_control_costs
+from pi2_ros.core.pi2 import (
+    Projection,
+    control_costs,
+    pi2_update,
+    projected_noise,
+    projection_coefficients,
+    rollout_control_costs,
+)
 from pi2_ros.core.updaters import PI2, UPDATERS, RolloutBatch, make_updater
 
 
@@ -240,3 +247,35 @@ def test_one_update_50_dofs_runs():
     p = problem(10, k=10, n_dofs=50, n_bases=10)
     res = pi2_update(**p)
     assert res.delta_theta.shape == (50, 10)
+
+
+def test_coefficients_given_once_give_the_same_update_bit_for_bit():
+    p = problem(seed=3, k=7)
+    coef = projection_coefficients(p["eps"], p["basis"], p["control_weights"])
+    plain, given = pi2_update(**p), pi2_update(**p, coefficients=coef)
+    assert np.array_equal(plain.delta_theta, given.delta_theta)
+    assert np.array_equal(plain.coefficients, coef)
+    # each roll-out's row depends on its own noise only: the learner computes a reused roll-out's once
+    rows = np.stack([projection_coefficients(e[None], p["basis"], p["control_weights"])[0] for e in p["eps"]])
+    assert np.array_equal(rows, coef)
+    proj = Projection(p["basis"], p["control_weights"])
+    assert np.array_equal(proj.coefficients(p["eps"][2:5]), coef[2:5])
+    assert np.array_equal(
+        proj.control_costs(p["theta"], coef),
+        rollout_control_costs(p["theta"], p["eps"], p["basis"], p["control_weights"]),
+    )
+    assert np.array_equal(
+        rollout_control_costs(p["theta"], None, p["basis"], p["control_weights"], coefficients=coef),
+        rollout_control_costs(p["theta"], p["eps"], p["basis"], p["control_weights"]),
+    )
+
+
+def test_given_coefficients_are_checked():
+    p = problem(seed=4, k=5)
+    coef = projection_coefficients(p["eps"], p["basis"], p["control_weights"])
+    with pytest.raises(ValueError, match="coefficients must be"):
+        pi2_update(**p, coefficients=coef[:4])
+    p["eps"][3, 7, 1, 2] = np.nan
+    bad = projection_coefficients(p["eps"], p["basis"], p["control_weights"])
+    with pytest.raises(ValueError, match="roll-out 3: exploration noise"):
+        pi2_update(**p, coefficients=bad)

@@ -236,6 +236,7 @@ class GradientUpdater(Updater):
             control_weights=batch.control_weights,
             update=batch.update,
             reused=np.zeros(int(keep.sum()), dtype=bool),
+            coefficients=None if batch.coefficients is None else np.asarray(batch.coefficients)[keep],
         )
 
     def update(self, batch: RolloutBatch) -> UpdateResult:

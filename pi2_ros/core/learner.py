@@ -37,7 +37,7 @@ import numpy as np
 
 from pi2_ros.core.executors import submit
 from pi2_ros.core.exploration import Exploration
-from pi2_ros.core.pi2 import rollout_control_costs, validate_costs
+from pi2_ros.core.pi2 import Projection, rollout_control_costs, validate_costs
 from pi2_ros.core.task import Executor, RolloutRequest, RolloutResult, Task
 from pi2_ros.core.updaters import RolloutBatch, Updater, UpdateResult
 
@@ -208,10 +208,14 @@ def rollout_total_costs(
     terminal_costs: np.ndarray,
     basis: np.ndarray,
     control_weights: np.ndarray,
+    coefficients: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Total cost phi_N + sum_t q_t + sum_t 0.5 (theta + M eps_t)^T R (theta + M eps_t) per roll-out, (K,)."""
+    """Total cost phi_N + sum_t q_t + sum_t 0.5 (theta + M eps_t)^T R (theta + M eps_t) per roll-out, (K,).
+
+    ``coefficients``: eps's :func:`~pi2_ros.core.pi2.projection_coefficients` (K, N, D), if known."""
     q, phi = validate_costs(state_costs, terminal_costs)
-    return phi + q.sum(axis=1) + rollout_control_costs(theta, eps, basis, control_weights).sum(axis=1)
+    ctrl = rollout_control_costs(theta, eps, basis, control_weights, coefficients=coefficients)
+    return phi + q.sum(axis=1) + ctrl.sum(axis=1)
 
 
 class Learner:
@@ -253,7 +257,12 @@ class Learner:
         self.basis = task.basis_vectors()
         self.activations = task.activations()
         self.control_weights = np.asarray(task.control_weights(), dtype=float)
+        self._projection = Projection(self.basis, self.control_weights)
         self._prefetched: tuple[list[RolloutRequest], list[RolloutResult]] | None = None
+        # The next update's noise and coefficients, assembled while its roll-outs run: (its requests,
+        # eps, coefficients) for when they all succeed (see step).
+        self._draft: tuple[list[RolloutRequest], np.ndarray, np.ndarray] | None = None
+        self._in_flight: list[RolloutRequest] = []
         n, d, b = self._shape
         if state is None:
             self.theta = np.array(task.initial_theta(), dtype=float)
@@ -262,6 +271,7 @@ class Learner:
             self.update = 0
             self.n_rollouts = 0
             self._reuse_eps = np.zeros((0, n, d, b))
+            self._reuse_coef = np.zeros((0, n, d))  # projection_coefficients of _reuse_eps, row by row
             self._reuse_q = np.zeros((0, n))
             self._reuse_phi = np.zeros(0)
             self.curve: list[float] = []
@@ -345,6 +355,8 @@ class Learner:
         self.update = int(state.update)
         self.n_rollouts = int(state.n_rollouts)
         self._reuse_eps, self._reuse_q, self._reuse_phi = r_eps, r_q, r_phi
+        self._reuse_coef = self._projection.coefficients(r_eps)
+        self._draft = None
         self.updater.load_state_dict(state.updater_state)
         self.exploration.load_state_dict(state.exploration_state)
         self.curve = [float(c) for c in state.curve]
@@ -399,22 +411,24 @@ class Learner:
             seed=int(self.rng.integers(0, 2**63 - 1)),
             evaluation=True,
         )
-        batch = [req] + (self._sample_requests(n_new) if prefetch else [])
-        collect = self._submit(batch)
+        new = self._sample_requests(n_new) if prefetch else []
+        collect = self._submit([req, *new])
+        self._in_flight = new
         theta, update = self.theta.copy(), self.update
 
         def finish() -> tuple[float, RolloutResult]:
             res, *rest = collect()
-            self._prefetched = (batch[1:], rest) if prefetch else None
+            self._prefetched = (new, rest) if prefetch else None
             if not res.ok:
                 raise RuntimeError(f"evaluation roll-out after update {update} failed: {res.message}")
-            q = np.asarray(res.state_costs, dtype=float).reshape(1, -1)
+            q, phi = validate_costs(
+                np.asarray(res.state_costs, dtype=float).reshape(1, -1), np.array([res.terminal_cost])
+            )
             if q.shape[1] != n:
                 raise ValueError(f"evaluation roll-out returned {q.shape[1]} state costs, expected {n}")
-            cost = rollout_total_costs(
-                theta, req.eps[None], q, np.array([res.terminal_cost]), self.basis, self.control_weights
-            )[0]
-            return float(cost), res
+            # the noiseless roll-out's coefficients are 0: no (N, D, B) projection of zeros needed
+            ctrl = self._projection.control_costs(theta, np.zeros((1, *self._shape[:2])))
+            return float((phi + q.sum(axis=1) + ctrl.sum(axis=1))[0]), res
 
         return finish
 
@@ -441,6 +455,20 @@ class Learner:
             for k in range(n_new)
         ]
 
+    def _batch_noise(self, new: list[RolloutRequest]) -> tuple[np.ndarray, np.ndarray]:
+        """(eps, coefficients) of a batch: the new roll-outs' noise, then the reuse buffer's."""
+        n, d, b = self._shape
+        eps = np.empty((len(new) + len(self._reuse_eps), n, d, b))
+        for k, r in enumerate(new):
+            eps[k] = r.eps
+        eps[len(new):] = self._reuse_eps
+        coef = np.concatenate([self._projection.coefficients(eps[: len(new)]), self._reuse_coef])
+        return eps, coef
+
+    def _total_costs(self, theta: np.ndarray, coef: np.ndarray, q: np.ndarray, phi: np.ndarray) -> np.ndarray:
+        """:func:`rollout_total_costs` from the batch's coefficients, (K,)."""
+        return phi + q.sum(axis=1) + self._projection.control_costs(theta, coef).sum(axis=1)
+
     def step(self, prefetch_next: bool = False) -> UpdateInfo:
         """Run one update; returns what happened.
 
@@ -455,8 +483,8 @@ class Learner:
             requests = self._sample_requests()
             results = self._execute(requests)
         self._prefetched = None
+        draft, self._draft = self._draft, None
         n_new = len(requests)
-        eps_new = np.array([r.eps for r in requests], dtype=float)
         self.n_rollouts += n_new
         ok = [k for k, r in enumerate(results) if r.ok]
         for k in ok:
@@ -465,7 +493,10 @@ class Learner:
                     f"roll-out {k} of update {u} returned {np.shape(results[k].state_costs)} state costs,"
                     f" expected ({n},)"
                 )
-        eps = np.concatenate([eps_new[ok], self._reuse_eps])
+        if draft is not None and draft[0] is requests and len(ok) == n_new:
+            eps, coef = draft[1], draft[2]
+        else:
+            eps, coef = self._batch_noise([requests[k] for k in ok])
         q = np.concatenate([np.array([results[k].state_costs for k in ok]).reshape(-1, n), self._reuse_q])
         phi = np.concatenate([np.array([results[k].terminal_cost for k in ok], dtype=float), self._reuse_phi])
         reused = np.concatenate([np.zeros(len(ok), bool), np.ones(len(self._reuse_eps), bool)])
@@ -481,6 +512,7 @@ class Learner:
             control_weights=self.control_weights,
             update=u,
             reused=reused,
+            coefficients=coef,
         )
         t0 = time.perf_counter()
         result: UpdateResult = self.updater.update(batch)
@@ -498,13 +530,19 @@ class Learner:
         if cfg.evaluate:
             n_new = cfg.new_per_update if cfg.n_reuse > 0 else cfg.n_rollouts  # reuse is non-empty below
             finish = self._begin_evaluation(prefetch_next, n_new)
-        batch_costs = rollout_total_costs(theta_old, eps, q, phi, self.basis, self.control_weights)
+        batch_costs = self._total_costs(theta_old, coef, q, phi)
         if cfg.n_reuse > 0:
             # Same executed parameters theta_old + eps, re-expressed relative to theta_new (module docstring).
-            eps_rel = eps + (theta_old - theta_new)[None, None]
-            new_costs = rollout_total_costs(theta_new, eps_rel, q, phi, self.basis, self.control_weights)
-            keep = np.argsort(new_costs, kind="stable")[: cfg.n_reuse]
-            self._reuse_eps, self._reuse_q, self._reuse_phi = eps_rel[keep], q[keep], phi[keep]
+            # One roll-out at a time: its (N, D, B) sum stays in the cache, and its coefficients are the
+            # same bit for bit as the whole batch's (each row depends on its own noise only).
+            shift = theta_old - theta_new
+            coef_rel = np.stack([self._projection.coefficients((e + shift)[None])[0] for e in eps])
+            keep = np.argsort(self._total_costs(theta_new, coef_rel, q, phi), kind="stable")[: cfg.n_reuse]
+            self._reuse_eps = eps[keep] + shift[None, None]
+            self._reuse_coef, self._reuse_q, self._reuse_phi = coef_rel[keep], q[keep], phi[keep]
+        if finish is not None and prefetch_next:
+            requests = self._in_flight
+            self._draft = (requests, *self._batch_noise(requests))
 
         eval_cost, eval_res = (None, None)
         if finish is not None:

@@ -30,9 +30,11 @@ import numpy as np
 
 __all__ = [
     "PI2Result",
+    "Projection",
     "control_costs",
     "pi2_update",
     "projected_noise",
+    "projection_coefficients",
     "rollout_control_costs",
     "validate_costs",
 ]
@@ -112,21 +114,83 @@ def projected_noise(
     return coef[..., None] * r_inv_g[None], valid
 
 
-def _projection(
-    eps: np.ndarray, basis: np.ndarray, control_weights: np.ndarray, rel_tol: float = 1e-12
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """M_t eps_t in factored form: (coef (K, N, D), R^-1 g (N, D, B), g^T R^-1 g (N, D), valid (N, D))."""
+def _basis_terms(
+    basis: np.ndarray, control_weights: np.ndarray, rel_tol: float = 1e-12
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """What M_t needs of g_t alone: (R^-1 g (N, D, B), g^T R^-1 g (N, D), valid (N, D))."""
     g = np.asarray(basis, dtype=float)
-    n, n_d, n_b = g.shape
+    _, n_d, n_b = g.shape
     r_inv = 1.0 / _r_diagonal(control_weights, n_d, n_b)
     r_inv_g = r_inv[None] * g
     denom = np.einsum("ndb,ndb->nd", g, r_inv_g)
     top = denom.max(initial=0.0)
     valid = denom > rel_tol * top if top > 0 else np.zeros(denom.shape, dtype=bool)
+    return r_inv_g, denom, valid
+
+
+def _coefficients(eps: np.ndarray, g: np.ndarray, denom: np.ndarray, valid: np.ndarray) -> np.ndarray:
     # M eps = R^-1 g (g^T eps) / (g^T R^-1 g): a scalar per (k, t, dof) times R^-1 g.
     k = eps.shape[0]
+    n, n_d, n_b = g.shape
     g_eps = np.einsum("kib,ib->ki", eps.reshape(k, n * n_d, n_b), g.reshape(n * n_d, n_b))
-    coef = g_eps.reshape(k, n, n_d) * (valid / np.where(valid, denom, 1.0))[None]
+    return g_eps.reshape(k, n, n_d) * (valid / np.where(valid, denom, 1.0))[None]
+
+
+def projection_coefficients(
+    eps: np.ndarray, basis: np.ndarray, control_weights: np.ndarray, rel_tol: float = 1e-12
+) -> np.ndarray:
+    """The scalars c of M_t eps_t = c R^-1 g_t (Table I step 2.1), (K, N, D); 0 where M_t is undefined.
+
+    Each roll-out's row depends on that roll-out's noise alone (bit for bit), so a caller that keeps
+    roll-outs from one update to the next (the learner's reuse) can compute them once per roll-out and pass
+    them to :func:`pi2_update` and :func:`rollout_control_costs` as ``coefficients``.
+
+    Args:
+        eps: (K, N, D, B) noise; basis: g_t, (N, D, B); control_weights: diagonal of R, (D,) or (D, B).
+    """
+    return Projection(basis, control_weights, rel_tol).coefficients(eps)
+
+
+class Projection:
+    """M_t of Table I step 2.1 for one basis g_t (N, D, B) and R: built once, applied to many roll-outs.
+
+    Attributes:
+        r_inv_basis: R^-1 g_t, (N, D, B); denom: g_t^T R^-1 g_t, (N, D), 0 where invalid;
+        valid: (N, D) bool, where M_t is defined.
+    """
+
+    def __init__(self, basis: np.ndarray, control_weights: np.ndarray, rel_tol: float = 1e-12) -> None:
+        self.basis = np.asarray(basis, dtype=float)
+        self.control_weights = np.asarray(control_weights, dtype=float)
+        self.r_inv_basis, denom, self.valid = _basis_terms(self.basis, self.control_weights, rel_tol)
+        self._raw_denom = denom
+        self.denom = denom * self.valid
+
+    def coefficients(self, eps: np.ndarray) -> np.ndarray:
+        """:func:`projection_coefficients` of eps (K, N, D, B), (K, N, D)."""
+        return _coefficients(np.asarray(eps, dtype=float), self.basis, self._raw_denom, self.valid)
+
+    def control_costs(self, theta: np.ndarray, coefficients: np.ndarray) -> np.ndarray:
+        """0.5 (theta + M_t eps_t)^T R (theta + M_t eps_t), (K, N), from eps's coefficients (K, N, D)."""
+        return _factored_control_costs(
+            np.asarray(theta, dtype=float), np.asarray(coefficients, dtype=float), self.basis, self.denom,
+            self.control_weights,
+        )
+
+
+def _projection(
+    eps: np.ndarray | None,
+    basis: np.ndarray,
+    control_weights: np.ndarray,
+    rel_tol: float = 1e-12,
+    coefficients: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """M_t eps_t in factored form: (coef (K, N, D), R^-1 g (N, D, B), g^T R^-1 g (N, D), valid (N, D)).
+
+    ``coefficients``: coef already computed (:func:`projection_coefficients`); eps is then not read."""
+    g = np.asarray(basis, dtype=float)
+    r_inv_g, denom, valid = _basis_terms(g, control_weights, rel_tol)
+    coef = _coefficients(eps, g, denom, valid) if coefficients is None else np.asarray(coefficients, float)
     return coef, r_inv_g, denom * valid, valid
 
 
@@ -158,12 +222,21 @@ def _factored_control_costs(
 
 
 def rollout_control_costs(
-    theta: np.ndarray, eps: np.ndarray, basis: np.ndarray, control_weights: np.ndarray
+    theta: np.ndarray,
+    eps: np.ndarray | None,
+    basis: np.ndarray,
+    control_weights: np.ndarray,
+    coefficients: np.ndarray | None = None,
 ) -> np.ndarray:
-    """0.5 (theta + M_t eps_t)^T R (theta + M_t eps_t), (K, N), for eps (K, N, D, B) and g_t (N, D, B)."""
+    """0.5 (theta + M_t eps_t)^T R (theta + M_t eps_t), (K, N), for eps (K, N, D, B) and g_t (N, D, B).
+
+    ``coefficients``: eps's :func:`projection_coefficients`, (K, N, D), if the caller has them (eps may
+    then be None)."""
     theta = np.asarray(theta, dtype=float)
     basis = np.asarray(basis, dtype=float)
-    coef, _, denom, _ = _projection(np.asarray(eps, dtype=float), basis, control_weights)
+    if eps is not None:
+        eps = np.asarray(eps, dtype=float)
+    coef, _, denom, _ = _projection(eps, basis, control_weights, coefficients=coefficients)
     return _factored_control_costs(theta, coef, basis, denom, control_weights)
 
 
@@ -177,6 +250,7 @@ def pi2_update(
     control_weights: np.ndarray,
     c: float = 10.0,
     time_weighting: bool = True,
+    coefficients: np.ndarray | None = None,
 ) -> PI2Result:
     """One PI2 update (Table I steps 2-4).
 
@@ -189,6 +263,8 @@ def pi2_update(
         control_weights: diagonal of R, (D,) or (D, B), > 0.
         c: the constant of eq. (22).
         time_weighting: use the (N - i) factor of step 4 (True in the paper).
+        coefficients: eps's :func:`projection_coefficients`, (K, N, D), when the caller already has them
+            (the learner computes each roll-out's once); the update is then the same bit for bit.
 
     Returns:
         :class:`PI2Result`; ``theta + result.delta_theta`` is the new theta.
@@ -205,8 +281,14 @@ def pi2_update(
     n_k, n = q.shape
     if eps.shape != (n_k, n, n_d, n_b):
         raise ValueError(f"eps must be (K, N, D, B) = {(n_k, n, n_d, n_b)}, got {eps.shape}")
-    if not np.all(np.isfinite(eps)):
-        k = int(np.flatnonzero(~np.isfinite(eps).reshape(n_k, -1).all(axis=1))[0])
+    if coefficients is not None:
+        coefficients = np.asarray(coefficients, dtype=float)
+        if coefficients.shape != (n_k, n, n_d):
+            raise ValueError(f"coefficients must be (K, N, D) = {(n_k, n, n_d)}, got {coefficients.shape}")
+    # A NaN or inf in eps always reaches its coefficients (inf * 0 is NaN), so checking those suffices.
+    checked = eps if coefficients is None else coefficients
+    if not np.all(np.isfinite(checked)):
+        k = int(np.flatnonzero(~np.isfinite(checked).reshape(n_k, -1).all(axis=1))[0])
         raise ValueError(f"roll-out {k}: exploration noise contains NaN or inf")
     basis = np.asarray(basis, dtype=float)
     if basis.shape != (n, n_d, n_b):
@@ -219,7 +301,7 @@ def pi2_update(
     if not np.isfinite(c) or c <= 0:
         raise ValueError(f"c must be finite and > 0, got {c!r}")
 
-    coef, r_inv_g, denom, valid = _projection(eps, basis, control_weights)
+    coef, r_inv_g, denom, valid = _projection(eps, basis, control_weights, coefficients=coefficients)
     ctrl = _factored_control_costs(theta, coef, basis, denom, control_weights)
 
     # Scale all costs by one positive factor: P is invariant to it and S cannot overflow.

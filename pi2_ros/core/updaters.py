@@ -46,6 +46,8 @@ class RolloutBatch:
         basis: g_t of eq. (21), (N, D, B); activations: psi_m(x_t), (N, B).
         control_weights: diagonal of R, (D,) or (D, B).
         update: update index; reused: (K,) bool, True for roll-outs carried over from earlier updates.
+        coefficients: (K, N, D) eps's :func:`~pi2_ros.core.pi2.projection_coefficients` when the learner
+            has them (it computes each roll-out's once, not at every update it is reused in), else None.
     """
 
     theta: np.ndarray
@@ -57,12 +59,13 @@ class RolloutBatch:
     control_weights: np.ndarray
     update: int = 0
     reused: np.ndarray | None = None
+    coefficients: np.ndarray | None = None
 
     def pi2(self, c: float = 10.0, time_weighting: bool = True) -> PI2Result:
         """The PI2 update of Table I on this batch (:func:`pi2_ros.core.pi2.pi2_update`)."""
         return pi2_update(
             self.theta, self.eps, self.state_costs, self.terminal_costs, self.basis, self.activations,
-            self.control_weights, c=c, time_weighting=time_weighting,
+            self.control_weights, c=c, time_weighting=time_weighting, coefficients=self.coefficients,
         )
 
 
