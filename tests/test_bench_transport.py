@@ -78,3 +78,10 @@ def test_interleaved_executor_comparison_runs_two_ros_groups_apart(tmp_path):
     assert row["sides_executors"] == [1, 2] and len(row["pairs"]) == 4
     assert row["executors_used"] == [[1, 2]]  # each learner saw only its own executors (separate domains)
     assert row["ratio"]["ratio"] > 0
+    # the machine's own ceiling, measured in the same round: plain processes, no learner, no ROS
+    (ceiling,) = row["ceilings"]
+    assert len(ceiling["single_s"]) == len(ceiling["parallel_s"]) == 4
+    assert all(t > 0 for t in ceiling["single_s"] + ceiling["parallel_s"])
+    single, parallel = np.array(ceiling["single_s"]), np.array(ceiling["parallel_s"])
+    assert ceiling["ratio"]["ratio"] == pytest.approx(np.exp(np.log(single / parallel).mean()))
+    assert row["of_ceiling"]["ratio"] == pytest.approx(row["ratio"]["ratio"] / ceiling["ratio"]["ratio"])

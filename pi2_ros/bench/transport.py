@@ -102,9 +102,9 @@ def case_parameters(case: tuple[str, dict], updates: int) -> dict[str, Any]:
     return learner_parameters(parser.parse_args(argv))
 
 
-def _requests(case: tuple[str, dict], k: int) -> tuple[list[Any], int]:
-    """K request messages as the learner would send them for this task, and N."""
-    from pi2_ros.contract import RequestContext, request_to_msg
+def _core_requests(case: tuple[str, dict], k: int) -> tuple[list[Any], Any]:
+    """K roll-out requests of a first update, as the learner of ``pi2 train`` draws them, and the task."""
+    from pi2_ros.core.task import RolloutRequest
     from pi2_ros.learner_node import default_parameters, run_config_from_parameters
     from pi2_ros.run_config import build_learner
     from pi2_sim.tasks import make_task
@@ -113,11 +113,82 @@ def _requests(case: tuple[str, dict], k: int) -> tuple[list[Any], int]:
     params = {**default_parameters(), **case_parameters(case, 1)}
     learner = build_learner(run_config_from_parameters(params), task, executor=None)  # type: ignore[arg-type]
     eps = learner.exploration.sample(learner.rng, k, 0)
-    ctx = RequestContext(task=case[0], task_params=case[1], dmp=task.dmp(), start=task.start, goal=task.goal)
-    from pi2_ros.core.task import RolloutRequest
+    return [RolloutRequest("bench", 0, i, learner.theta, eps[i]) for i in range(k)], task
 
-    msgs = [request_to_msg(RolloutRequest("bench", 0, i, learner.theta, eps[i]), ctx) for i in range(k)]
-    return msgs, task.dmp_config.n_steps
+
+def _requests(case: tuple[str, dict], k: int) -> tuple[list[Any], int]:
+    """K request messages as the learner would send them for this task, and N."""
+    from pi2_ros.contract import RequestContext, request_to_msg
+
+    requests, task = _core_requests(case, k)
+    ctx = RequestContext(task=case[0], task_params=case[1], dmp=task.dmp(), start=task.start, goal=task.goal)
+    return [request_to_msg(r, ctx) for r in requests], task.dmp_config.n_steps
+
+
+def ceiling_worker_main() -> int:
+    """One plain process of :func:`parallel_ceiling` (case from ``argv[1]`` as JSON, its half ``argv[2]``):
+    on "all" runs an update's 6 roll-outs, on "part" its half of them, and prints the wall time [s]."""
+    from pi2_ros.core.executors import SerialExecutor
+
+    name, params = json.loads(sys.argv[1])
+    part = int(sys.argv[2])
+    requests, task = _core_requests((name, params), 6)
+    executor = SerialExecutor(task)
+    executor.execute(requests[:1])  # the scene is loaded and warm before anything is timed
+    print("ready", flush=True)
+    for command in sys.stdin:  # until "stop", or the bench's end of the pipe closes
+        if command.strip() == "stop":
+            break
+        t0 = time.perf_counter()
+        executor.execute(requests if command.strip() == "all" else requests[part::2])
+        print(time.perf_counter() - t0, flush=True)
+    return 0
+
+
+def parallel_ceiling(case: tuple[str, dict], repeats: int = 4) -> dict[str, Any]:
+    """What this machine allows two executors, whatever the transport: one update's 6 roll-outs run by one
+    plain process (no learner, no ROS), against 3 + 3 run by two processes at once. Two fresh processes;
+    which one runs alone alternates. Returns {"single_s", "parallel_s": per repeat, "ratio": paired_ratio
+    of single / parallel} (the speed-up two executors could reach if the learner cost nothing)."""
+    import subprocess
+
+    procs = [
+        subprocess.Popen(_bench_python("ceiling_worker_main", [json.dumps(list(case)), str(part)]),
+                         stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+        for part in range(2)
+    ]
+
+    def ask(proc: Any, command: str) -> None:
+        proc.stdin.write(command + "\n")
+        proc.stdin.flush()
+
+    def answer(proc: Any) -> str:
+        line = proc.stdout.readline()
+        if not line:
+            raise RuntimeError(f"parallel_ceiling: a worker stopped (exit code {proc.wait()})")
+        return line.strip()
+
+    try:
+        for proc in procs:
+            if answer(proc) != "ready":
+                raise RuntimeError("parallel_ceiling: a worker did not start")
+        single, parallel = [], []
+        for r in range(repeats):
+            ask(procs[r % 2], "all")
+            single.append(float(answer(procs[r % 2])))
+            for proc in procs:
+                ask(proc, "part")
+            parallel.append(max(float(answer(proc)) for proc in procs))
+        for proc in procs:
+            ask(proc, "stop")
+    finally:
+        for proc in procs:
+            try:
+                proc.wait(10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+    return {"single_s": single, "parallel_s": parallel, "ratio": paired_ratio(single, parallel)}
 
 
 def floor(case: tuple[str, dict], round_trips: int, k: int = 5) -> dict[str, float]:
@@ -445,17 +516,26 @@ def interleaved(case: tuple[str, dict], block: int, rounds: int, log_dir: Path, 
     process's whole life, so each side must draw its processes anew -- compared pair by pair. The ratio is
     first side / second side (update times), its interval resamples rounds."""
     pairs: list[tuple[float, float]] = []
-    per_round, used = [], []
+    per_round, used, ceilings = [], [], []
     for r in range(rounds):
         folder = Path(tempfile.mkdtemp(prefix=f"round{r}-", dir=log_dir))
         got, n_used = interleaved_round(case, block, blocks, folder, sides)
         pairs += got
         used.append(n_used)
         per_round.append(paired_ratio([a for a, _ in got], [b for _, b in got])["ratio"])
-    return {"block": block, "rounds": rounds, "blocks_per_round": blocks, "sides_executors": list(sides),
-            "pairs": pairs, "round_ratios": per_round, "executors_used": used,
-            # pairs of one round share their processes: the interval resamples rounds
-            "ratio": paired_ratio(per_round, [1.0] * rounds)}
+        if sides == (1, 2):  # and what the machine allowed two executors in this round
+            ceilings.append(parallel_ceiling(case))
+    out = {"block": block, "rounds": rounds, "blocks_per_round": blocks, "sides_executors": list(sides),
+           "pairs": pairs, "round_ratios": per_round, "executors_used": used,
+           # pairs of one round share their processes: the interval resamples rounds
+           "ratio": paired_ratio(per_round, [1.0] * rounds)}
+    if ceilings:
+        ceiling = [c["ratio"]["ratio"] for c in ceilings]
+        out["ceilings"] = ceilings
+        out["ceiling"] = paired_ratio(ceiling, [1.0] * rounds)
+        # the share of the machine's speed-up the system reaches, round by round
+        out["of_ceiling"] = paired_ratio(per_round, ceiling)
+    return out
 
 
 def _measure(name: str, case: tuple[str, dict], updates: int, round_trips: int, log_dir: Path,
@@ -521,6 +601,12 @@ def run(args: argparse.Namespace) -> int:
             print(f"{name}: {what}, neighbouring {args.interleave}-update blocks: {r['ratio']:.3f} (90 % "
                   f"interval {r['low_90']:.3f}-{r['high_90']:.3f}; {len(row['pairs'])} pairs in {r['pairs']} "
                   f"rounds of fresh processes)", flush=True)
+            if "ceiling" in row:
+                c, f = row["ceiling"], row["of_ceiling"]
+                print(f"{name}: the machine's ceiling, the same roll-outs in 2 plain processes / 1 "
+                      f"(no learner, no ROS): {c['ratio']:.3f} ({c['low_90']:.3f}-{c['high_90']:.3f}); "
+                      f"the 2 executors reach {f['ratio']:.3f} of it ({f['low_90']:.3f}-{f['high_90']:.3f})",
+                      flush=True)
             results.append(row)
         if args.json:
             args.json.parent.mkdir(parents=True, exist_ok=True)
