@@ -279,3 +279,15 @@ def test_given_coefficients_are_checked():
     bad = projection_coefficients(p["eps"], p["basis"], p["control_weights"])
     with pytest.raises(ValueError, match="roll-out 3: exploration noise"):
         pi2_update(**p, coefficients=bad)
+
+
+def test_batch_noise_in_parts_is_read_concatenated_and_pi2_needs_only_coefficients():
+    p = problem(seed=5, k=6)
+    coef = projection_coefficients(p["eps"], p["basis"], p["control_weights"])
+    whole = RolloutBatch(**p)
+    parts = RolloutBatch(**{**p, "eps": (p["eps"][:2], p["eps"][2:])}, coefficients=coef)
+    assert np.array_equal(PI2().update(parts).theta, PI2().update(whole).theta)
+    assert parts._eps is None, "PI2 with coefficients must not assemble the noise"
+    assert np.array_equal(parts.eps, p["eps"])
+    with pytest.raises(ValueError, match="needs eps or its coefficients"):
+        pi2_update(**{**p, "eps": None})

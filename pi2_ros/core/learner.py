@@ -259,10 +259,10 @@ class Learner:
         self.control_weights = np.asarray(task.control_weights(), dtype=float)
         self._projection = Projection(self.basis, self.control_weights)
         self._prefetched: tuple[list[RolloutRequest], list[RolloutResult]] | None = None
-        # The next update's noise and coefficients, assembled while its roll-outs run: (its requests,
-        # eps, coefficients) for when they all succeed (see step).
+        # The new roll-outs in flight with an evaluation (requests, their stacked eps), and, computed while
+        # they run, the same with their projection coefficients, for when they all succeed (see step).
+        self._in_flight: tuple[list[RolloutRequest], np.ndarray] | None = None
         self._draft: tuple[list[RolloutRequest], np.ndarray, np.ndarray] | None = None
-        self._in_flight: list[RolloutRequest] = []
         n, d, b = self._shape
         if state is None:
             self.theta = np.array(task.initial_theta(), dtype=float)
@@ -411,9 +411,9 @@ class Learner:
             seed=int(self.rng.integers(0, 2**63 - 1)),
             evaluation=True,
         )
-        new = self._sample_requests(n_new) if prefetch else []
+        new, new_eps = self._sample(n_new) if prefetch else ([], None)
         collect = self._submit([req, *new])
-        self._in_flight = new
+        self._in_flight = (new, new_eps) if prefetch else None
         theta, update = self.theta.copy(), self.update
 
         def finish() -> tuple[float, RolloutResult]:
@@ -432,10 +432,11 @@ class Learner:
 
         return finish
 
-    def _sample_requests(self, n_new: int | None = None) -> list[RolloutRequest]:
+    def _sample(self, n_new: int | None = None) -> tuple[list[RolloutRequest], np.ndarray]:
         """The new roll-outs of update ``self.update``: noise from the updater's ``propose`` hook, else the
-        exploration model, and a task seed each. ``n_new``: how many (default: K for a first update,
-        else the configured new roll-outs per update)."""
+        exploration model, and a task seed each; and their noise stacked, (n_new, N, D, B) (each request's
+        eps is a view of it). ``n_new``: how many (default: K for a first update, else the configured new
+        roll-outs per update)."""
         cfg = self.config
         n, d, b = self._shape
         u = self.update
@@ -453,17 +454,7 @@ class Learner:
         return [
             RolloutRequest(cfg.run_id, u, k, self.theta.copy(), eps_new[k], seed=int(seeds[k]))
             for k in range(n_new)
-        ]
-
-    def _batch_noise(self, new: list[RolloutRequest]) -> tuple[np.ndarray, np.ndarray]:
-        """(eps, coefficients) of a batch: the new roll-outs' noise, then the reuse buffer's."""
-        n, d, b = self._shape
-        eps = np.empty((len(new) + len(self._reuse_eps), n, d, b))
-        for k, r in enumerate(new):
-            eps[k] = r.eps
-        eps[len(new):] = self._reuse_eps
-        coef = np.concatenate([self._projection.coefficients(eps[: len(new)]), self._reuse_coef])
-        return eps, coef
+        ], eps_new
 
     def _total_costs(self, theta: np.ndarray, coef: np.ndarray, q: np.ndarray, phi: np.ndarray) -> np.ndarray:
         """:func:`rollout_total_costs` from the batch's coefficients, (K,)."""
@@ -480,7 +471,7 @@ class Learner:
         if self._prefetched is not None and self._prefetched[0] and self._prefetched[0][0].update == u:
             requests, results = self._prefetched
         else:
-            requests = self._sample_requests()
+            requests, _ = self._sample()
             results = self._execute(requests)
         self._prefetched = None
         draft, self._draft = self._draft, None
@@ -494,17 +485,22 @@ class Learner:
                     f" expected ({n},)"
                 )
         if draft is not None and draft[0] is requests and len(ok) == n_new:
-            eps, coef = draft[1], draft[2]
+            new_eps, new_coef = draft[1], draft[2]
         else:
-            eps, coef = self._batch_noise([requests[k] for k in ok])
+            new_eps = np.array([requests[k].eps for k in ok], dtype=float).reshape(len(ok), n, d, b)
+            new_coef = self._projection.coefficients(new_eps)
+        # The batch's noise stays in two parts (new roll-outs, reuse buffer): PI2 needs only the coefficients,
+        # and an updater that reads batch.eps gets the two concatenated.
+        n_ok = len(new_eps)
+        coef = np.concatenate([new_coef, self._reuse_coef])
         q = np.concatenate([np.array([results[k].state_costs for k in ok]).reshape(-1, n), self._reuse_q])
         phi = np.concatenate([np.array([results[k].terminal_cost for k in ok], dtype=float), self._reuse_phi])
         reused = np.concatenate([np.zeros(len(ok), bool), np.ones(len(self._reuse_eps), bool)])
-        if len(eps) == 0:
+        if len(coef) == 0:
             raise RuntimeError(f"update {u}: every roll-out failed: {results[0].message}")
         batch = RolloutBatch(
             theta=self.theta.copy(),
-            eps=eps,
+            eps=(new_eps, self._reuse_eps),
             state_costs=q,
             terminal_costs=phi,
             basis=self.basis,
@@ -536,13 +532,18 @@ class Learner:
             # One roll-out at a time: its (N, D, B) sum stays in the cache, and its coefficients are the
             # same bit for bit as the whole batch's (each row depends on its own noise only).
             shift = theta_old - theta_new
-            coef_rel = np.stack([self._projection.coefficients((e + shift)[None])[0] for e in eps])
+
+            def row(k: int) -> np.ndarray:
+                return new_eps[k] if k < n_ok else self._reuse_eps[k - n_ok]
+
+            coef_rel = np.stack([self._projection.coefficients((row(k) + shift)[None])[0]
+                                 for k in range(len(q))])
             keep = np.argsort(self._total_costs(theta_new, coef_rel, q, phi), kind="stable")[: cfg.n_reuse]
-            self._reuse_eps = eps[keep] + shift[None, None]
+            self._reuse_eps = np.stack([row(k) + shift for k in keep])
             self._reuse_coef, self._reuse_q, self._reuse_phi = coef_rel[keep], q[keep], phi[keep]
-        if finish is not None and prefetch_next:
-            requests = self._in_flight
-            self._draft = (requests, *self._batch_noise(requests))
+        if finish is not None and self._in_flight is not None:
+            in_flight, in_flight_eps = self._in_flight
+            self._draft = (in_flight, in_flight_eps, self._projection.coefficients(in_flight_eps))
 
         eval_cost, eval_res = (None, None)
         if finish is not None:

@@ -128,12 +128,18 @@ def _basis_terms(
     return r_inv_g, denom, valid
 
 
-def _coefficients(eps: np.ndarray, g: np.ndarray, denom: np.ndarray, valid: np.ndarray) -> np.ndarray:
+def _coefficient_terms(g: np.ndarray, denom: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(g_t flat (N * D, B), contiguous; 1 / g^T R^-1 g where valid, else 0, (N, D))."""
+    n, n_d, n_b = g.shape
+    return g.reshape(n * n_d, n_b), valid / np.where(valid, denom, 1.0)
+
+
+def _coefficients(eps: np.ndarray, g_flat: np.ndarray, factor: np.ndarray) -> np.ndarray:
     # M eps = R^-1 g (g^T eps) / (g^T R^-1 g): a scalar per (k, t, dof) times R^-1 g.
     k = eps.shape[0]
-    n, n_d, n_b = g.shape
-    g_eps = np.einsum("kib,ib->ki", eps.reshape(k, n * n_d, n_b), g.reshape(n * n_d, n_b))
-    return g_eps.reshape(k, n, n_d) * (valid / np.where(valid, denom, 1.0))[None]
+    n, n_d = factor.shape
+    g_eps = np.einsum("kib,ib->ki", eps.reshape(k, n * n_d, g_flat.shape[1]), g_flat)
+    return g_eps.reshape(k, n, n_d) * factor[None]
 
 
 def projection_coefficients(
@@ -163,12 +169,14 @@ class Projection:
         self.basis = np.asarray(basis, dtype=float)
         self.control_weights = np.asarray(control_weights, dtype=float)
         self.r_inv_basis, denom, self.valid = _basis_terms(self.basis, self.control_weights, rel_tol)
-        self._raw_denom = denom
         self.denom = denom * self.valid
+        # the flat basis is copied once here, not at every call (a task's g_t need not be contiguous)
+        g_flat, self._factor = _coefficient_terms(self.basis, denom, self.valid)
+        self._g_flat = np.ascontiguousarray(g_flat)
 
     def coefficients(self, eps: np.ndarray) -> np.ndarray:
         """:func:`projection_coefficients` of eps (K, N, D, B), (K, N, D)."""
-        return _coefficients(np.asarray(eps, dtype=float), self.basis, self._raw_denom, self.valid)
+        return _coefficients(np.asarray(eps, dtype=float), self._g_flat, self._factor)
 
     def control_costs(self, theta: np.ndarray, coefficients: np.ndarray) -> np.ndarray:
         """0.5 (theta + M_t eps_t)^T R (theta + M_t eps_t), (K, N), from eps's coefficients (K, N, D)."""
@@ -190,7 +198,8 @@ def _projection(
     ``coefficients``: coef already computed (:func:`projection_coefficients`); eps is then not read."""
     g = np.asarray(basis, dtype=float)
     r_inv_g, denom, valid = _basis_terms(g, control_weights, rel_tol)
-    coef = _coefficients(eps, g, denom, valid) if coefficients is None else np.asarray(coefficients, float)
+    coef = (_coefficients(eps, *_coefficient_terms(g, denom, valid)) if coefficients is None
+            else np.asarray(coefficients, float))
     return coef, r_inv_g, denom * valid, valid
 
 
@@ -242,7 +251,7 @@ def rollout_control_costs(
 
 def pi2_update(
     theta: np.ndarray,
-    eps: np.ndarray,
+    eps: np.ndarray | None,
     state_costs: np.ndarray,
     terminal_costs: np.ndarray,
     basis: np.ndarray,
@@ -256,7 +265,8 @@ def pi2_update(
 
     Args:
         theta: (D, B) current parameters; the roll-outs executed theta + eps_t.
-        eps: (K, N, D, B) noise of every roll-out at every sample.
+        eps: (K, N, D, B) noise of every roll-out at every sample; None when ``coefficients`` are given
+            (the update needs eps only through them).
         state_costs: (K, N) q_t; terminal_costs: (K,) phi_N.
         basis: g_t of eq. (21), (N, D, B).
         activations: basis activations w^m_t, (N, B) (shared by all DOFs) or (N, D, B).
@@ -273,14 +283,17 @@ def pi2_update(
         ValueError: inconsistent shapes, NaN/inf costs (naming the roll-out), non-positive R.
     """
     theta = np.asarray(theta, dtype=float)
-    eps = np.asarray(eps, dtype=float)
     q, phi = validate_costs(state_costs, terminal_costs)
     if theta.ndim != 2:
         raise ValueError(f"theta must be (D, B), got shape {theta.shape}")
     n_d, n_b = theta.shape
     n_k, n = q.shape
-    if eps.shape != (n_k, n, n_d, n_b):
-        raise ValueError(f"eps must be (K, N, D, B) = {(n_k, n, n_d, n_b)}, got {eps.shape}")
+    if eps is None and coefficients is None:
+        raise ValueError("pi2_update needs eps or its coefficients")
+    if eps is not None:
+        eps = np.asarray(eps, dtype=float)
+        if eps.shape != (n_k, n, n_d, n_b):
+            raise ValueError(f"eps must be (K, N, D, B) = {(n_k, n, n_d, n_b)}, got {eps.shape}")
     if coefficients is not None:
         coefficients = np.asarray(coefficients, dtype=float)
         if coefficients.shape != (n_k, n, n_d):

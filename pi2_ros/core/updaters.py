@@ -15,7 +15,7 @@ is how the CLI (``--algo``) and the ROS parameters select it.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -34,14 +34,15 @@ __all__ = [
 ]
 
 
-@dataclass
 class RolloutBatch:
     """Everything an update may use.  Shapes: K roll-outs, N samples, D DOFs, B bases.
 
     Attributes:
         theta: (D, B) parameters the noise is relative to (the current theta).
         eps: (K, N, D, B) noise; roll-out k executed theta + eps[k, t] (reused roll-outs included, their eps
-            rewritten relative to this theta).
+            rewritten relative to this theta). It may be given as a sequence of parts along K, which are
+            concatenated the first time ``eps`` is read: PI2 with ``coefficients`` never reads it, and the
+            dog's batch is 11.6 MB.
         state_costs: (K, N) q_t; terminal_costs: (K,) phi_N.
         basis: g_t of eq. (21), (N, D, B); activations: psi_m(x_t), (N, B).
         control_weights: diagonal of R, (D,) or (D, B).
@@ -50,22 +51,48 @@ class RolloutBatch:
             has them (it computes each roll-out's once, not at every update it is reused in), else None.
     """
 
-    theta: np.ndarray
-    eps: np.ndarray
-    state_costs: np.ndarray
-    terminal_costs: np.ndarray
-    basis: np.ndarray
-    activations: np.ndarray
-    control_weights: np.ndarray
-    update: int = 0
-    reused: np.ndarray | None = None
-    coefficients: np.ndarray | None = None
+    def __init__(
+        self,
+        theta: np.ndarray,
+        eps: np.ndarray | Sequence[np.ndarray],
+        state_costs: np.ndarray,
+        terminal_costs: np.ndarray,
+        basis: np.ndarray,
+        activations: np.ndarray,
+        control_weights: np.ndarray,
+        update: int = 0,
+        reused: np.ndarray | None = None,
+        coefficients: np.ndarray | None = None,
+    ) -> None:
+        self.theta = theta
+        self._eps_parts = tuple(eps) if isinstance(eps, (tuple, list)) else None
+        self._eps = None if self._eps_parts is not None else eps
+        self.state_costs = state_costs
+        self.terminal_costs = terminal_costs
+        self.basis = basis
+        self.activations = activations
+        self.control_weights = control_weights
+        self.update = update
+        self.reused = reused
+        self.coefficients = coefficients
+
+    @property
+    def eps(self) -> np.ndarray:
+        if self._eps is None:
+            self._eps = np.concatenate(self._eps_parts)
+            self._eps_parts = None
+        return self._eps
+
+    def __repr__(self) -> str:
+        return (f"RolloutBatch(update={self.update}, K={len(self.state_costs)}, theta shape "
+                f"{np.shape(self.theta)})")
 
     def pi2(self, c: float = 10.0, time_weighting: bool = True) -> PI2Result:
         """The PI2 update of Table I on this batch (:func:`pi2_ros.core.pi2.pi2_update`)."""
         return pi2_update(
-            self.theta, self.eps, self.state_costs, self.terminal_costs, self.basis, self.activations,
-            self.control_weights, c=c, time_weighting=time_weighting, coefficients=self.coefficients,
+            self.theta, self.eps if self.coefficients is None else None, self.state_costs,
+            self.terminal_costs, self.basis, self.activations, self.control_weights, c=c,
+            time_weighting=time_weighting, coefficients=self.coefficients,
         )
 
 
