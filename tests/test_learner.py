@@ -187,18 +187,22 @@ def test_resume_from_state_is_bit_identical():
     assert np.array_equal(resumed.theta, full.theta)
 
 
+class _Failing:
+    """Serial executor whose roll-outs for which ``fails(request)`` is true come back failed."""
+
+    def __init__(self, task, fails):
+        self.inner = SerialExecutor(task)
+        self.fails = fails
+
+    def execute(self, requests):
+        out = self.inner.execute(requests)
+        return [
+            RolloutResult(r.run_id, r.update, r.index, "failed", "boom") if self.fails(r) else o
+            for r, o in zip(requests, out, strict=True)
+        ]
+
+
 def test_failed_rollouts_are_dropped():
-    class Flaky:
-        def __init__(self, task):
-            self.inner = SerialExecutor(task)
-
-        def execute(self, requests):
-            out = self.inner.execute(requests)
-            return [
-                RolloutResult(r.run_id, r.update, r.index, "failed", "boom") if r.index == 0 else o
-                for r, o in zip(requests, out, strict=True)
-            ]
-
     infos = []
 
     class Rec(Callback):
@@ -206,29 +210,22 @@ def test_failed_rollouts_are_dropped():
             infos.append(info)
 
     task = small_task()
-    make_learner(task=task, executor=Flaky(task), n_updates=2, callbacks=[Rec()]).learn()
+    flaky = _Failing(task, lambda r: r.index == 0)
+    make_learner(task=task, executor=flaky, n_updates=2, callbacks=[Rec()]).learn()
     assert [i.n_failed for i in infos] == [1, 1]
     assert len(infos[0].reused) == 9
 
 
 def test_failed_prefetched_rollout_gives_the_same_run_pipelined_or_not():
     """A failed roll-out throws away the batch the learner assembled while it ran: same run either way."""
-
-    class FailsOne:
-        def __init__(self, task):
-            self.inner = SerialExecutor(task)
-
-        def execute(self, requests):
-            out = self.inner.execute(requests)
-            return [
-                RolloutResult(r.run_id, r.update, r.index, "failed", "boom") if (r.update, r.index) == (3, 1)
-                else o
-                for r, o in zip(requests, out, strict=True)
-            ]
-
     task = small_task()
-    plain = make_learner(seed=8, task=task, executor=FailsOne(task), n_updates=6, pipeline_evaluation=False)
-    piped = make_learner(seed=8, task=task, executor=FailsOne(task), n_updates=6)
+
+    def fails(r):
+        return (r.update, r.index) == (3, 1)
+
+    plain = make_learner(seed=8, task=task, executor=_Failing(task, fails), n_updates=6,
+                         pipeline_evaluation=False)
+    piped = make_learner(seed=8, task=task, executor=_Failing(task, fails), n_updates=6)
     assert plain.learn() == piped.learn()
     assert np.array_equal(plain.theta, piped.theta)
 
