@@ -38,6 +38,12 @@ def test_most_active_has_one_nonzero_per_dof_and_is_held():
     assert values.shape == (len(ex.segment_starts), 3, 10)
 
 
+def test_most_active_noise_stops_after_zero_after():
+    ex = MostActiveBasisExploration(activations(), 3, sigma=1.0, zero_after=30)
+    eps = ex.sample(np.random.default_rng(1), 4, 0)
+    assert np.all(eps[:, 30:] == 0) and np.all(np.count_nonzero(eps[:, :30], axis=3) == 1)
+
+
 def test_most_active_std_per_dof():
     ex = MostActiveBasisExploration(activations(), 3, sigma=[1.0, 2.0, 4.0])
     eps = ex.sample(np.random.default_rng(0), 4000, 0)
@@ -123,6 +129,16 @@ def test_coupled_dofs_get_the_sources_noise_with_its_sign():
     assert np.array_equal(eps[:, :, :2], free[:, :, :2])  # the same draws for the free DOFs
     assert np.array_equal(eps[:, :, 2], -eps[:, :, 0])
     assert np.any(eps[:, :, 0] != 0)
+
+
+def test_coupled_most_active_noise_tied_before_expansion_equals_tying_the_expanded_noise():
+    psi = activations()
+    config = ExplorationConfig(sigma=[1.0, 2.0, 3.0], schedule="linear", n_updates=5, coupled_to=[0, 1, 0],
+                               coupling_sign=[1.0, 1.0, -1.0])
+    coupled = make_exploration(config, psi, 3)
+    fast = coupled.sample(np.random.default_rng(9), 4, 2)
+    slow = coupled._tie(coupled.base.sample(np.random.default_rng(9), 4, 2))  # the generic path
+    assert np.array_equal(fast, slow)
 
 
 @pytest.mark.parametrize(

@@ -207,11 +207,21 @@ class MostActiveBasisExploration(Exploration):
         self.zero_after = zero_after
 
     def sample(self, rng: np.random.Generator, n_rollouts: int, update: int) -> np.ndarray:
+        return self.expand(self.segment_values(rng, n_rollouts, update))
+
+    def segment_values(self, rng: np.random.Generator, n_rollouts: int, update: int) -> np.ndarray:
+        """The drawn values, one per roll-out, segment and DOF, (n_rollouts, S, n_dofs)."""
         n_seg = len(self.segment_starts)
-        values = rng.standard_normal((n_rollouts, n_seg, self.n_dofs)) * self.std(update)[None, None, :]
-        # one broadcast select instead of a scattered assignment (the dog's batch is 1.4 M values)
-        onehot = self.active[:, None] == np.arange(self.n_bases)[None, :]  # (N, B)
-        eps = np.where(onehot[None, :, None, :], values[:, self.segment_of_step, :, None], 0.0)
+        return rng.standard_normal((n_rollouts, n_seg, self.n_dofs)) * self.std(update)[None, None, :]
+
+    def expand(self, values: np.ndarray) -> np.ndarray:
+        """(K, S, n_dofs) segment values -> the noise (K, N, n_dofs, n_bases), each on its active basis."""
+        k = values.shape[0]
+        eps = np.zeros((k, self.n_steps, self.n_dofs, self.n_bases))
+        # one scattered write of K x N x n_dofs values into zeros: 3x faster than selecting over all
+        # K x N x n_dofs x n_bases (the dog's batch is 1.4 M values)
+        steps = np.arange(self.n_steps)
+        eps[:, steps, :, self.active] = values[:, self.segment_of_step, :].transpose(1, 0, 2)
         if self.zero_after is not None:
             eps[:, self.zero_after :] = 0.0
         return eps
@@ -242,6 +252,12 @@ class CoupledExploration(Exploration):
         self._tied = np.flatnonzero(src != np.arange(self.n_dofs))  # the DOFs that copy another's noise
 
     def sample(self, rng: np.random.Generator, n_rollouts: int, update: int) -> np.ndarray:
+        if isinstance(self.base, MostActiveBasisExploration):
+            # tie the (K, S, n_dofs) drawn values, not the expanded noise: the same non-zero values (a
+            # mirrored DOF's zeros are then +0 rather than -0, which no sum or parameter can tell apart)
+            values = self.base.segment_values(rng, n_rollouts, update)
+            values[:, :, self._tied] = values[:, :, self.source[self._tied]] * self.sign[self._tied]
+            return self.base.expand(values)
         return self._tie(self.base.sample(rng, n_rollouts, update))
 
     def _tie(self, eps: np.ndarray) -> np.ndarray:
