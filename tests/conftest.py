@@ -14,8 +14,29 @@ from pathlib import Path
 
 import pytest
 
-# A random domain per run isolates concurrent runs; 1..101 (higher ids collide with ephemeral ports).
-os.environ["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 101))
+
+def _claim_domain() -> int:
+    """A random ROS domain id in 1..101 that no other test run on this machine holds (higher ids collide
+    with ephemeral ports). The claim is an flock held for the life of this pytest process, so two suites run
+    side by side never share a domain; the lock is released by the kernel however the process ends."""
+    import fcntl
+
+    ids = list(range(1, 102))
+    random.SystemRandom().shuffle(ids)
+    for domain in ids:
+        handle = open(Path(tempfile.gettempdir()) / f"pi2-test-domain-{domain}.lock", "w")
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        _DOMAIN_LOCKS.append(handle)  # kept open: closing it would release the claim
+        return domain
+    raise RuntimeError("every ROS domain id 1..101 is held by another test run on this machine")
+
+
+_DOMAIN_LOCKS: list = []
+os.environ["ROS_DOMAIN_ID"] = str(_claim_domain())
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_LOCALHOST_ONLY", None)
 _LOG_DIR = tempfile.mkdtemp(prefix="pi2-test-roslog-")
