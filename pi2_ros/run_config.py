@@ -110,18 +110,18 @@ def recommended_algorithm(
     scaled = (lambda f: f * sigma) if not isinstance(sigma, list) else (lambda f: [f * s for s in sigma])
     params: dict[str, Any] = {}
     if algo in ("reinforce", "gpomdp", "enac"):
-        from pi2_ros.core.gradient import tuned_learning_rate
+        from pi2_ros.core.updaters.gradient import tuned_learning_rate
 
         params = {"learning_rate": tuned_learning_rate(algo, n_dofs)}
     elif algo in ("pi2_cma", "pibb"):
-        from pi2_ros.core.pi2_cma import TUNED_SETTINGS
+        from pi2_ros.core.updaters.pi2_cma import TUNED_SETTINGS
 
         tuned = dict(TUNED_SETTINGS[algo])
         factor = tuned.pop("sigma_factor")
         reuse = min(tuned.pop("n_reuse"), n_rollouts - 1)
         params = {**tuned, "sigma": scaled(factor), "n_steps": n_steps}
     elif algo == "cmaes":
-        from pi2_ros.core.cmaes import TUNED_SIGMA_FACTOR
+        from pi2_ros.core.updaters.cmaes import TUNED_SIGMA_FACTOR
 
         params = {"sigma": scaled(TUNED_SIGMA_FACTOR), "n_steps": n_steps}
     return params, reuse

@@ -201,10 +201,34 @@ class ViaPointTask(Task):
         cfg = self.config
         f = states.ydd if cfg.acc_term == "acceleration" else states.forcing
         acc = cfg.acc_weight * (f**2) @ self.joint_weights * self.time_scale
-        tip = end_effector(states.y[self.via_index])
-        err2 = float(np.sum((np.asarray(cfg.via_point) - tip) ** 2))
+        tip = end_effector(states.y[..., self.via_index, :])
+        err2 = np.sum((np.asarray(cfg.via_point) - tip) ** 2, axis=-1)
         via = cfg.via_weight * err2 * self.time_scale
         return {"acceleration": acc, "via": via, "via_error": np.sqrt(err2)}
+
+    def simulate_batch(self, parameters: np.ndarray) -> DMPTrajectory:
+        """:meth:`simulate` for K roll-outs at once, parameters (K, N, d, B); arrays of the result are
+        (K, N, d) (:meth:`~pi2_ros.core.dmp.DMP.integrate_batch`)."""
+        return self._dmp.integrate_batch(parameters, self.start, self.goal)
+
+    def cost_batch(self, states: DMPTrajectory) -> list[CostTerms]:
+        """:meth:`cost` of every roll-out of a :meth:`simulate_batch` result."""
+        terms = self.cost_terms(states)
+        q = np.array(terms["acceleration"], dtype=float)
+        q[:, self.via_index] += terms["via"]
+        acc = np.sum(terms["acceleration"], axis=1)
+        return [
+            CostTerms(
+                state_costs=q[k],
+                terminal_cost=0.0,
+                measurements={
+                    "via_error": float(terms["via_error"][k]),
+                    "via_cost": float(terms["via"][k]),
+                    "acc_cost": float(acc[k]),
+                },
+            )
+            for k in range(len(q))
+        ]
 
     def cost(self, states: DMPTrajectory) -> CostTerms:
         terms = self.cost_terms(states)

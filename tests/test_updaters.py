@@ -15,17 +15,25 @@ from pi2_ros.core.learner import Learner, LearnerConfig, LearnerState
 from pi2_ros.core.updaters import UPDATERS, make_updater
 from pi2_sim.viapoint import ViaPointTask, recommended_sigma
 
-ALL = ["pi2", "reinforce", "gpomdp", "enac", "pi2_cma", "pibb", "cmaes"]
-OWN_EXPLORATION = ("pi2_cma", "pibb", "cmaes")
+ALL = ["pi2", "reinforce", "gpomdp", "enac", "pi2_cma", "pibb", "cmaes", "cmaes_sep"]
+OWN_EXPLORATION = ("pi2_cma", "pibb", "cmaes", "cmaes_sep")
+GRADIENT = ("reinforce", "gpomdp", "enac")
+
+
+def _kind(algo: str) -> str:
+    # the likelihood-ratio gradients need noise on every parameter (gradient.check_full_draws)
+    return "gaussian_episodic" if algo in GRADIENT else "most_active"
+
+
+#: learning rates that learn on the small arms of these tests (eNAC steps along sigma^2 x the gradient)
+TEST_RATES = {"reinforce": 0.3, "gpomdp": 0.3, "enac": 1e-3}
 
 
 def _params(algo: str, task: ViaPointTask, sigma: float) -> dict:
-    from pi2_ros.core.gradient import tuned_learning_rate
-
     if algo in OWN_EXPLORATION:
         return {"sigma": sigma, "n_steps": task.dmp_config.n_steps}
-    if algo in ("reinforce", "gpomdp", "enac"):
-        return {"learning_rate": tuned_learning_rate(algo, task.dmp_config.n_dofs)}
+    if algo in GRADIENT:
+        return {"learning_rate": TEST_RATES[algo]}
     return {}
 
 
@@ -35,7 +43,7 @@ def _learner(algo: str, seed: int = 0, n_updates: int = 8, task: ViaPointTask | 
     sigma = recommended_sigma(d)
     updater = make_updater(algo, **{**_params(algo, task, sigma), **kw})
     explo = make_exploration(
-        ExplorationConfig(sigma=sigma, schedule="linear", floor=0.1, n_updates=n_updates),
+        ExplorationConfig(kind=_kind(algo), sigma=sigma, schedule="linear", floor=0.1, n_updates=n_updates),
         task.activations(),
         d,
     )
@@ -96,7 +104,32 @@ def test_cmaes_uses_cma_and_reproduces_bit_for_bit_without_touching_the_global_r
     np.testing.assert_array_equal(a.theta, b.theta)
 
 
-@pytest.mark.parametrize("algo", ["cmaes", "pibb", "pi2_cma", "reinforce"])
+@pytest.mark.parametrize("algo", ["cmaes", "cmaes_sep", "enac"])
+def test_resuming_mid_run_with_a_prefetched_batch_continues_bit_identically(algo):
+    """The state taken inside the loop (the next update's roll-outs already asked for and run) is plain
+    JSON data, and a learner restored from it continues bit for bit."""
+    from pi2_ros.core.learner import Callback
+
+    full = _learner(algo, seed=5, n_updates=6)
+    full_curve = full.learn()
+    states = []
+
+    class Snapshot(Callback):
+        def on_update(self, learner, info):
+            if info.update == 1:
+                states.append(json.dumps(learner.state().to_dict()))
+
+    first = _learner(algo, seed=5, n_updates=6)
+    first.callbacks = [Snapshot()]
+    first.learn()
+    (text,) = states
+    assert "pickle" not in text and "b64" not in text
+    resumed = _learner(algo, seed=5, n_updates=6)
+    resumed.load_state(LearnerState.from_dict(json.loads(text)))
+    assert resumed.learn(4) == full_curve
+
+
+@pytest.mark.parametrize("algo", ["cmaes", "cmaes_sep", "pibb", "pi2_cma", "reinforce", "enac"])
 def test_resuming_from_a_json_state_continues_bit_identically(algo):
     full = _learner(algo, seed=5, n_updates=6)
     full_curve = full.learn()
@@ -277,7 +310,8 @@ def test_coupled_exploration_keeps_every_updater_in_the_coupled_subspace(algo):
     sigma = recommended_sigma(3)
     updater = make_updater(algo, **_params(algo, task, sigma))
     explo = make_exploration(
-        ExplorationConfig(sigma=sigma, schedule="constant", coupled_to=[0, 1, 0], coupling_sign=[1, 1, -1]),
+        ExplorationConfig(kind=_kind(algo), sigma=sigma, schedule="constant", coupled_to=[0, 1, 0],
+                          coupling_sign=[1, 1, -1]),
         task.activations(), 3,
     )
     sent = []

@@ -106,3 +106,25 @@ def test_updates_to_within():
 
     assert updates_to_within([10.0, 5.0, 1.2, 0.97, 1.0]) == 3
     assert updates_to_within([1.0, 1.0]) == 0
+
+
+def test_vectorised_executor_gives_the_serial_executors_results_bit_for_bit():
+    from pi2_ros.core.executors import SerialExecutor, VectorisedExecutor
+    from pi2_ros.core.task import RolloutRequest
+
+    task = ViaPointTask(n_dofs=3)
+    rng = np.random.default_rng(0)
+    theta = task.initial_theta()
+    n = task.dmp_config.n_steps
+    shape = (n, *theta.shape)
+    requests = [RolloutRequest("r", 0, k, theta, 10 * rng.standard_normal(shape)) for k in range(4)]
+    requests.append(RolloutRequest("r", 0, 4, theta, np.zeros((n, *theta.shape)), evaluation=True))
+    serial = SerialExecutor(task).execute(requests)
+    vectorised = VectorisedExecutor(task).execute(requests)
+    for a, b in zip(serial, vectorised, strict=True):
+        assert (a.index, a.status) == (b.index, b.status)
+        np.testing.assert_array_equal(a.state_costs, b.state_costs)
+        assert a.measurements == b.measurements and a.terminal_cost == b.terminal_cost
+    bad = [*requests[:2], RolloutRequest("r", 0, 2, theta, np.full((n, *theta.shape), np.nan))]
+    results = VectorisedExecutor(task).execute(bad)  # one bad roll-out fails alone
+    assert [r.status for r in results] == ["ok", "ok", "failed"]

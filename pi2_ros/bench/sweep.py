@@ -5,7 +5,7 @@ For every value of ``--param`` and every updater and DOF count, run the via-poin
 :mod:`pi2_ros.bench.viapoint` (same options, same roll-out budget) with that keyword set, and report the final
 cost mean +- std over the seeds; the best value per (updater, DOF count) is the lowest mean final cost among
 the runs that stayed finite.  The tuned values are stored in the code by hand (e.g.
-:data:`pi2_ros.core.gradient.TUNED_LEARNING_RATES`) with the sweep's figures in docs/updaters.md.
+:data:`pi2_ros.core.updaters.gradient.TUNED_LEARNING_RATES`) with the sweep's figures in docs/updaters.md.
 
 Example::
 

@@ -89,8 +89,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     lr.add_argument(
         "--noise",
         choices=["most_active", "gaussian", "gaussian_episodic"],
-        default="most_active",
-        help="exploration model",
+        default=None,
+        help="exploration model (default: most_active; gaussian_episodic for the gradient methods, whose "
+        "likelihood-ratio estimate needs noise on every parameter)",
     )
     lr.add_argument(
         "--sigma",
@@ -236,7 +237,7 @@ def make_jobs(args: argparse.Namespace, algos: list[str]) -> list[dict[str, Any]
                     algorithm=algo,
                     algorithm_params=params,
                     exploration=ExplorationConfig(
-                        kind=args.noise,
+                        kind=args.noise or ("gaussian_episodic" if algo in GRADIENT_ALGOS else "most_active"),
                         sigma=explore_sigma,
                         schedule=args.schedule,
                         decay=args.decay,

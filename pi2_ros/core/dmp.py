@@ -268,6 +268,50 @@ class DMP:
             t=cfg.times(), y=y, yd=z / tau, ydd=zd / tau, forcing=forcing, x=self._x.copy()
         )
 
+    def integrate_batch(self, theta: np.ndarray, y0: np.ndarray, goal: np.ndarray) -> DMPTrajectory:
+        """:meth:`integrate` for K roll-outs at once, the same arithmetic element by element.
+
+        Args:
+            theta: (K, N, n_dofs, n_bases) per-time-step parameters of K roll-outs.
+            y0, goal: (n_dofs,) start and goal, shared by the roll-outs.
+
+        Returns:
+            One trajectory whose y, yd, ydd and forcing are (K, N, n_dofs) (t and x as :meth:`integrate`).
+        """
+        cfg = self.config
+        n, n_d, n_b = cfg.n_steps, cfg.n_dofs, cfg.n_bases
+        theta = np.asarray(theta, dtype=float)
+        if theta.ndim != 4 or theta.shape[1:] != (n, n_d, n_b):
+            raise ValueError(
+                f"DMP.integrate_batch: theta must have shape (K, {n}, {n_d}, {n_b}), got {theta.shape}"
+            )
+        if not np.all(np.isfinite(theta)):
+            raise ValueError("DMP.integrate_batch: theta contains NaN or inf")
+        y0, goal = self._check_endpoints(y0, goal)
+        g = self.basis_vectors(y0, goal)
+        forcing = np.einsum("ndb,kndb->knd", g, theta)
+        tau, dt, az, bz = cfg.time_constant, cfg.dt, cfg.alpha_z, cfg.beta
+        k = theta.shape[0]
+        # time-major (N, K, n_dofs) so that every step works on one contiguous block
+        f = np.ascontiguousarray(forcing.transpose(1, 0, 2))
+        y = np.empty((n, k, n_d))
+        z = np.empty((n, k, n_d))
+        zd = np.empty((n, k, n_d))
+        y[0], z[0] = y0, 0.0
+        for i in range(n):
+            zd[i] = (az * (bz * (goal - y[i]) - z[i]) + f[i]) / tau
+            if i + 1 < n:
+                z[i + 1] = z[i] + zd[i] * dt
+                y[i + 1] = y[i] + z[i + 1] / tau * dt
+
+        def batch_major(a: np.ndarray) -> np.ndarray:
+            return np.ascontiguousarray(a.transpose(1, 0, 2))
+
+        return DMPTrajectory(
+            t=cfg.times(), y=batch_major(y), yd=batch_major(z / tau), ydd=batch_major(zd / tau),
+            forcing=forcing, x=self._x.copy(),
+        )
+
     # --- learning from demonstration -------------------------------------------------------------------
 
     def fit(

@@ -11,9 +11,11 @@ import multiprocessing as mp
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
+
 from pi2_ros.core.task import RolloutRequest, RolloutResult, Task, run_rollout
 
-__all__ = ["PoolExecutor", "SerialExecutor", "submit"]
+__all__ = ["PoolExecutor", "SerialExecutor", "VectorisedExecutor", "submit"]
 
 
 def submit(executor: Any, requests: list[RolloutRequest]) -> Callable[[], list[RolloutResult]]:
@@ -48,6 +50,48 @@ class SerialExecutor:
         """Nothing to release; present so executors can be used interchangeably."""
 
     def __enter__(self) -> SerialExecutor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class VectorisedExecutor:
+    """Runs a whole batch in one call of the task's vectorised ``simulate_batch(parameters (K, N, D, B))``
+    and ``cost_batch(states) -> [CostTerms]`` (a deterministic task: request seeds are not used). The
+    via-point arm's benchmarks use it: one numpy pass over K roll-outs instead of K passes.
+
+    If the batch raises, every roll-out of it is run alone (:func:`run_rollout`), so one bad roll-out fails
+    alone, as with :class:`SerialExecutor`.
+    """
+
+    def __init__(self, task: Task) -> None:
+        if not (hasattr(task, "simulate_batch") and hasattr(task, "cost_batch")):
+            raise TypeError(f"{type(task).__name__} has no simulate_batch / cost_batch")
+        self.task = task
+
+    def execute(self, requests: list[RolloutRequest]) -> list[RolloutResult]:
+        if not requests:
+            return []
+        try:
+            theta = np.stack([np.asarray(r.theta, dtype=float) for r in requests])
+            params = np.stack([np.asarray(r.eps, dtype=float) for r in requests]) + theta[:, None]
+            terms = self.task.cost_batch(self.task.simulate_batch(params))  # type: ignore[attr-defined]
+        except Exception:
+            return [run_rollout(self.task, r) for r in requests]
+        return [
+            RolloutResult(
+                run_id=r.run_id, update=r.update, index=r.index, status="ok",
+                state_costs=np.asarray(t.state_costs, dtype=float).reshape(-1),
+                terminal_cost=float(t.terminal_cost), measurements=dict(t.measurements),
+            )
+            for r, t in zip(requests, terms, strict=True)
+        ]
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+    def __enter__(self) -> VectorisedExecutor:
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -509,6 +509,7 @@ class Learner:
             update=u,
             reused=reused,
             coefficients=coef,
+            noise_std=self.exploration.std(u),
         )
         t0 = time.perf_counter()
         result: UpdateResult = self.updater.update(batch)

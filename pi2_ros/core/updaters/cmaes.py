@@ -11,54 +11,47 @@ implement CMA-ES: it maps the learner's loop onto cma's ask/tell interface.
   episodic_costs`: phi_N + sum_t q_t + 0.5 sum_t x_k^T R x_k, the learning-curve cost of x_k), then
   theta <- ``es.mean`` (the distribution mean: the learning curve evaluates CMA's mean, as for PI2).
   A failed roll-out (dropped by the learner) is told as the worst cost of the batch.
-* Determinism: cma's normal draws come from the learner's numpy Generator (cma option ``randn``; its own
-  ``seed`` option is set to NaN so cma never touches numpy's global RNG); the same seed reproduces the run
-  bit for bit.  cma's termination criteria are ignored (the learner decides when to stop).
+* Full covariance (``cmaes``) or separable, diagonal covariance (``cmaes_sep``: cma's own ``CMA_diagonal``
+  option, Ros & Hansen 2008), which learns faster in many dimensions.
+* Determinism: cma's normal draws come from a numpy Generator of the adapter's own (cma option ``randn``),
+  seeded with one draw from the learner's Generator when the strategy is created; cma's ``seed`` option is
+  NaN so cma never touches numpy's global RNG.  The same seed reproduces the run bit for bit.  cma's
+  termination criteria are ignored (the learner decides when to stop).
 * Reuse: not accepted (``accepts_reuse = False``; cma's tell takes only its own asked solutions); reused
   roll-outs in a batch are ignored -- run it with n_reuse = 0.
 * Start-up: the ``propose`` hook is not told N (samples per roll-out); pass ``n_steps`` or the first update
   explores with the learner's exploration model, is a plain PI2 update (bootstrap), and sigma0 (if ``sigma``
   is None) is estimated from that batch's noise.
-* ``state_dict`` pickles the strategy (base64) so a run resumes exactly.
+* State (``state_dict``): plain data -- the start (mean, sigma0, popsize, the Generator's seed) and the
+  fitness values told so far.  ``load_state_dict`` rebuilds the strategy and replays its ask/tell history:
+  the asked solutions follow from the seed, so the replayed strategy is the original bit for bit.
 """
 
 from __future__ import annotations
 
-import base64
-import pickle
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
-# Module import (not names): gradient, this module and updaters import each other during registration.
-from pi2_ros.core import gradient as _gradient
-from pi2_ros.core.updaters import RolloutBatch, Updater, UpdateResult, register_updater
+from pi2_ros.core.updaters.base import RolloutBatch, Updater, UpdateResult, episodic_costs
+from pi2_ros.core.updaters.gradient import noise_draws
 
-__all__ = ["CMAES", "TUNED_SIGMA_FACTOR"]
+__all__ = ["CMAES", "TUNED_SIGMA_FACTOR", "SeparableCMAES"]
 
 #: sigma0 of the via-point benchmark = this x the task's exploration sigma (sweep in docs/updaters.md).
 TUNED_SIGMA_FACTOR: float = 1.0
 
 
 class _GeneratorRandn:
-    """cma's ``randn(lam, N)`` drawn from the numpy Generator the learner hands to ``propose``."""
+    """cma's ``randn(lam, N)`` drawn from a numpy Generator."""
 
-    def __init__(self) -> None:
-        self.rng: np.random.Generator | None = None
+    def __init__(self, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
 
     def __call__(self, *shape: int) -> np.ndarray:
-        if self.rng is None:
-            raise RuntimeError("CMAES: cma asked for random numbers outside propose()")
         return self.rng.standard_normal(shape)
 
-    def __getstate__(self) -> dict[str, Any]:
-        return {}  # the Generator belongs to the learner and is restored with it
 
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.rng = None
-
-
-@register_updater("cmaes")
 class CMAES(Updater):
     """CMA-ES from ``cma`` on theta (module docstring).
 
@@ -71,7 +64,10 @@ class CMAES(Updater):
             are set by the adapter.
     """
 
+    name = "cmaes"
     accepts_reuse = False
+    #: cma options of this variant, under ``options``
+    default_options: ClassVar[dict[str, Any]] = {}
 
     def __init__(
         self,
@@ -87,9 +83,11 @@ class CMAES(Updater):
         self.sigma = None if per_dof is None else float(per_dof.max())
         self._dof_scale = None if per_dof is None or per_dof.size == 1 else per_dof / per_dof.max()
         self.n_steps = None if n_steps is None else int(n_steps)
-        self.options = dict(options or {})
+        self.options = {**self.default_options, **(options or {})}
         self.es: Any = None
-        self._randn = _GeneratorRandn()
+        self._seed: int | None = None  # of the Generator behind cma's randn
+        self._popsize: int | None = None
+        self._told: list[list[float]] = []  # fitness told per generation (the replayable history)
         self._asked: np.ndarray | None = None  # (popsize, D*B) the solutions of the last ask, all DOFs
         self._asked_free: np.ndarray | None = None  # the same as cma asked them (free DOFs only)
         self._source: np.ndarray | None = None  # coupling (Updater.couple); None = every DOF free
@@ -117,13 +115,14 @@ class CMAES(Updater):
         full = step[:, np.searchsorted(free, self._source), :] * self._sign[None, :, None]
         return (self._theta0[None] + full).reshape(len(x), -1)
 
-    def _make_es(self, theta: np.ndarray, popsize: int) -> None:
+    def _make_es(self, theta: np.ndarray, popsize: int, seed: int) -> None:
         import cma
 
+        self._seed, self._popsize = int(seed), int(popsize)
         opts = {
             **self.options,
             "popsize": int(popsize),
-            "randn": self._randn,
+            "randn": _GeneratorRandn(self._seed),
             "seed": np.nan,  # "do nothing": never seed (or draw from) numpy's global RNG
             "verbose": -9,
             "verb_log": 0,
@@ -144,20 +143,25 @@ class CMAES(Updater):
         if self.n_steps is None or (self.es is None and self.sigma is None):
             return None  # bootstrap update with the learner's exploration (module docstring)
         if self.es is None:
-            self._make_es(theta, n_rollouts)
+            self._make_es(theta, n_rollouts, int(rng.integers(0, 2**63 - 1)))
         if n_rollouts != self.es.popsize:
             raise ValueError(
                 f"CMAES: the learner asks for {n_rollouts} roll-outs but cma's popsize is {self.es.popsize};"
                 " run CMA-ES with n_reuse = 0 and a fixed n_rollouts"
             )
-        self._randn.rng = rng
-        try:
-            self._asked_free = np.array(self.es.ask(), dtype=float)
-        finally:
-            self._randn.rng = None
-        x = self._asked = self._expand(self._asked_free, np.shape(theta))
-        eps = x - np.asarray(theta, dtype=float).ravel()[None]
+        self._ask(np.shape(theta))
+        assert self._asked is not None
+        eps = self._asked - np.asarray(theta, dtype=float).ravel()[None]
         return np.repeat(eps.reshape(n_rollouts, 1, *np.shape(theta)), self.n_steps, axis=1)
+
+    def _ask(self, shape: tuple[int, ...]) -> None:
+        self._asked_free = np.array(self.es.ask(), dtype=float)
+        self._asked = self._expand(self._asked_free, shape)  # type: ignore[arg-type]
+
+    def _tell(self, fitness: list[float]) -> None:
+        self.es.tell(list(self._asked_free), fitness)
+        self._told.append(list(fitness))
+        self._asked = self._asked_free = None
 
     def update(self, batch: RolloutBatch) -> UpdateResult:
         theta = np.asarray(batch.theta, dtype=float)
@@ -167,7 +171,7 @@ class CMAES(Updater):
             return UpdateResult(theta=theta + res.delta_theta, info={"bootstrap": True})
         new = np.ones(len(batch.eps), dtype=bool) if batch.reused is None else ~np.asarray(batch.reused)
         x_batch = (theta[None] + np.asarray(batch.eps, dtype=float)[new, 0]).reshape(int(new.sum()), -1)
-        costs = _gradient.episodic_costs(batch)[new]
+        costs = episodic_costs(batch)[new]
         # Match executed solutions to the asked ones (failed roll-outs are missing from the batch).
         f = np.full(len(self._asked), np.nan)
         for xk, jk in zip(x_batch, costs, strict=True):
@@ -178,8 +182,7 @@ class CMAES(Updater):
         if np.all(np.isnan(f)):
             raise RuntimeError("CMAES: no roll-out of cma's population succeeded")
         f = np.where(np.isnan(f), np.nanmax(f), f)
-        self.es.tell(list(self._asked_free), f.tolist())
-        self._asked = self._asked_free = None
+        self._tell(f.tolist())
         mean = self._expand(np.asarray(self.es.mean, dtype=float)[None], theta.shape)
         return UpdateResult(
             theta=mean.reshape(theta.shape).copy(),
@@ -190,27 +193,47 @@ class CMAES(Updater):
         if self.n_steps is None:
             self.n_steps = int(np.shape(batch.eps)[1])
         if self.sigma is None:
-            s = _gradient.noise_std(_gradient.noise_draws(batch.eps))
-            self.sigma = float(np.sqrt(np.mean(s**2))) if np.any(s > 0) else 1.0
+            d = noise_draws(batch.eps)
+            count = np.count_nonzero(d)
+            self.sigma = float(np.sqrt(np.sum(d * d) / count)) if count else 1.0
 
     def state_dict(self) -> dict[str, Any]:
+        """Plain data: the strategy's start and the fitness told per generation (module docstring)."""
         return {
             "sigma": self.sigma,
             "n_steps": self.n_steps,
             "theta0": None if self._theta0 is None else self._theta0.tolist(),
-            "es": None if self.es is None else base64.b64encode(pickle.dumps(self.es)).decode("ascii"),
+            "seed": self._seed,
+            "popsize": self._popsize,
+            "told": [list(f) for f in self._told],
+            "asked": self._asked is not None,  # a population asked and not yet told (a prefetched batch)
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Rebuild the strategy from :meth:`state_dict` by replaying its asks and tells."""
         if not state:
             return
-        self.sigma = state.get("sigma")
-        self.n_steps = state.get("n_steps")
-        self._theta0 = None if state.get("theta0") is None else np.asarray(state["theta0"], dtype=float)
-        es = state.get("es")
-        self.es = None if es is None else pickle.loads(base64.b64decode(es))
-        if self.es is not None:
-            self._randn = self.es.opts["randn"]
-            # cma also keeps the sampler's own reference to randn; make both the one the adapter feeds.
-            if hasattr(self.es, "sm") and hasattr(self.es.sm, "randn"):
-                self.es.sm.randn = self._randn
+        self.sigma = None if state.get("sigma") is None else float(state["sigma"])
+        self.n_steps = None if state.get("n_steps") is None else int(state["n_steps"])
+        self.es, self._told, self._asked, self._asked_free = None, [], None, None
+        if state.get("seed") is None:
+            return
+        theta0 = np.asarray(state["theta0"], dtype=float)
+        if theta0.ndim != 2:
+            raise ValueError(f"CMAES state: theta0 must be (D, B), got shape {theta0.shape}")
+        self._make_es(theta0, int(state["popsize"]), int(state["seed"]))
+        for fitness in state.get("told", []):
+            f = [float(v) for v in fitness]
+            if len(f) != self._popsize:
+                raise ValueError(f"CMAES state: {len(f)} fitness values for a population of {self._popsize}")
+            self._ask(theta0.shape)
+            self._tell(f)
+        if state.get("asked"):
+            self._ask(theta0.shape)
+
+
+class SeparableCMAES(CMAES):
+    """CMA-ES with a diagonal covariance (sep-CMA-ES: cma's ``CMA_diagonal`` option), same interface."""
+
+    name = "cmaes_sep"
+    default_options: ClassVar[dict[str, Any]] = {"CMA_diagonal": True}

@@ -1,4 +1,4 @@
-"""The updater interface shared by PI2 and alternative policy-improvement rules, plus a registry by name.
+"""The updater interface shared by PI2 and the alternative policy-improvement rules.
 
 An :class:`Updater` turns a :class:`RolloutBatch` (the roll-outs of one update, noise relative to the current
 theta) into new parameters.  Updaters that shape their own exploration override the optional hooks:
@@ -6,32 +6,24 @@ theta) into new parameters.  Updaters that shape their own exploration override 
 * ``propose(theta, rng, n_rollouts, update)`` -- return noise (n, N, D, B) to use instead of the learner's
   exploration model (CMA-ES asks its own samples; PI2-CMA samples from its adapted covariance), or None.
 * ``tell(batch, result)`` -- called after :meth:`update`; adaptive updaters learn from it (e.g. covariance).
-* ``state_dict`` / ``load_state_dict`` -- serialisable internal state, so a run can be resumed.
+* ``state_dict`` / ``load_state_dict`` -- internal state as plain data (numbers, strings, lists, dicts:
+  what JSON holds), so a run can be resumed; never a pickle.
 
-Register a new rule with ``@register_updater("name")``; :func:`make_updater` builds one from its name, which
-is how the CLI (``--algo``) and the ROS parameters select it.
+The registry of names is :mod:`pi2_ros.core.updaters` (its ``__init__``).
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from pi2_ros.core.pi2 import PI2Result, pi2_update
+from pi2_ros.core.pi2 import PI2Result, _r_diagonal, pi2_update, validate_costs
 
-__all__ = [
-    "PI2",
-    "UPDATERS",
-    "RolloutBatch",
-    "UpdateResult",
-    "Updater",
-    "make_updater",
-    "register_updater",
-]
+__all__ = ["RolloutBatch", "UpdateResult", "Updater", "episodic_costs", "immediate_costs"]
 
 
 class RolloutBatch:
@@ -49,6 +41,9 @@ class RolloutBatch:
         update: update index; reused: (K,) bool, True for roll-outs carried over from earlier updates.
         coefficients: (K, N, D) eps's :func:`~pi2_ros.core.pi2.projection_coefficients` when the learner
             has them (it computes each roll-out's once, not at every update it is reused in), else None.
+        noise_std: (D,) standard deviation of the run's exploration model at this update [theta units]: the
+            std the new roll-outs' noise was drawn with, unless the updater proposed its own (``propose``);
+            None when the caller does not know it. The likelihood-ratio gradients need it exactly.
     """
 
     def __init__(
@@ -63,6 +58,7 @@ class RolloutBatch:
         update: int = 0,
         reused: np.ndarray | None = None,
         coefficients: np.ndarray | None = None,
+        noise_std: np.ndarray | None = None,
     ) -> None:
         self.theta = theta
         self._eps_parts = tuple(eps) if isinstance(eps, (tuple, list)) else None
@@ -75,6 +71,7 @@ class RolloutBatch:
         self.update = update
         self.reused = reused
         self.coefficients = coefficients
+        self.noise_std = None if noise_std is None else np.asarray(noise_std, dtype=float)
 
     @property
     def eps(self) -> np.ndarray:
@@ -139,54 +136,18 @@ class Updater(ABC):
         """Restore what :meth:`state_dict` returned."""
 
 
-UPDATERS: dict[str, Callable[..., Updater]] = {}
+def immediate_costs(batch: RolloutBatch) -> np.ndarray:
+    """r_t = q_t + 0.5 (theta + eps_t)^T R (theta + eps_t), phi_N added at the last sample, (K, N): the cost
+    of executing theta + eps_t (Table I step 6's cost of the executed parameters, no M_t projection)."""
+    q, phi = validate_costs(batch.state_costs, batch.terminal_costs)
+    theta = np.asarray(batch.theta, dtype=float)
+    r = _r_diagonal(batch.control_weights, *theta.shape)
+    u = theta[None, None] + np.asarray(batch.eps, dtype=float)
+    cost = q + 0.5 * np.einsum("kndb,db,kndb->kn", u, r, u)
+    cost[:, -1] += phi
+    return cost
 
 
-def register_updater(name: str) -> Callable[[type[Updater]], type[Updater]]:
-    """Class decorator adding an updater to :data:`UPDATERS` under ``name``."""
-
-    def deco(cls: type[Updater]) -> type[Updater]:
-        if name in UPDATERS and UPDATERS[name] is not cls:
-            raise ValueError(f"updater name {name!r} is already registered by {UPDATERS[name]!r}")
-        cls.name = name
-        UPDATERS[name] = cls
-        return cls
-
-    return deco
-
-
-def make_updater(name: str, **kwargs: Any) -> Updater:
-    """Instantiate a registered updater; unknown names list the registered ones."""
-    try:
-        factory = UPDATERS[name]
-    except KeyError:
-        raise ValueError(f"unknown updater {name!r}; registered: {', '.join(sorted(UPDATERS))}") from None
-    return factory(**kwargs)
-
-
-@register_updater("pi2")
-class PI2(Updater):
-    """PI2 of Table I (see :mod:`pi2_ros.core.pi2`): theta <- theta + delta theta.
-
-    Args:
-        c: sensitivity of eq. (22) (10 in the paper).
-        time_weighting: the (N - i) weights of step 4.
-    """
-
-    def __init__(self, c: float = 10.0, time_weighting: bool = True) -> None:
-        self.c = float(c)
-        self.time_weighting = bool(time_weighting)
-
-    def update(self, batch: RolloutBatch) -> UpdateResult:
-        res = batch.pi2(c=self.c, time_weighting=self.time_weighting)
-        return UpdateResult(
-            theta=np.asarray(batch.theta, dtype=float) + res.delta_theta,
-            info={"probabilities": res.probabilities, "cost_to_go": res.cost_to_go},
-        )
-
-
-# The alternative updaters register themselves on import; importing them here (after everything they use is
-# defined) makes every name available wherever the registry is (CLI --algo, the learner node's `algorithm`).
-from pi2_ros.core import cmaes as _cmaes  # noqa: E402,F401
-from pi2_ros.core import gradient as _gradient  # noqa: E402,F401
-from pi2_ros.core import pi2_cma as _pi2_cma  # noqa: E402,F401
+def episodic_costs(batch: RolloutBatch) -> np.ndarray:
+    """J_k = sum_t r_t of :func:`immediate_costs`, (K,): the cost of executing theta + eps_t."""
+    return immediate_costs(batch).sum(axis=1)

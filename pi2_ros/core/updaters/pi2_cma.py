@@ -17,7 +17,7 @@ Sigaud's experiments); ``tell`` adapts Sigma_d from the same probabilities that 
       Sigma_d^new = sum_k P_k eps_{k,d} eps_{k,d}^T,
   which is CMA-ES's weighted mean update with exponential instead of rank-based weights and without
   evolution paths or step-size control.  J_k is the cost of the executed parameters theta + eps_k
-  (:func:`pi2_ros.core.gradient.episodic_costs`).
+  (:func:`pi2_ros.core.updaters.base.episodic_costs`).
 
 Stabilisation (both): Sigma <- decay^2 [(1 - cov_rate) Sigma + cov_rate Sigma^new] (cov_rate = 1 is Stulp &
 Sigaud's plain replacement; decay < 1 is the exploration decay they compare covariance adaptation with, and
@@ -39,9 +39,8 @@ from typing import Any
 
 import numpy as np
 
-# Module import (not names): gradient, this module and updaters import each other during registration.
-from pi2_ros.core import gradient as _gradient
-from pi2_ros.core.updaters import RolloutBatch, Updater, UpdateResult, register_updater
+from pi2_ros.core.updaters.base import RolloutBatch, Updater, UpdateResult, episodic_costs
+from pi2_ros.core.updaters.gradient import noise_draws
 
 __all__ = ["PI2CMA", "PIBB", "TUNED_SETTINGS", "CovarianceAdaptation", "clip_covariance", "sample_episodic"]
 
@@ -52,6 +51,13 @@ TUNED_SETTINGS: dict[str, dict[str, float]] = {
     "pi2_cma": {"sigma_factor": 1.0, "n_reuse": 5, "cov_rate": 0.01, "decay": 0.99},
     "pibb": {"sigma_factor": 1.5, "n_reuse": 0, "cov_rate": 0.01, "decay": 0.98},
 }
+
+
+def _draw_rms(eps: np.ndarray) -> np.ndarray:
+    """Per-DOF root mean square of the noise's draws (:func:`noise_draws`), (D,); 0 for a DOF without."""
+    d = noise_draws(eps)
+    count = np.count_nonzero(d, axis=(0, 1, 3))
+    return np.sqrt(np.where(count > 0, np.einsum("kndb,kndb->d", d, d) / np.maximum(count, 1), 0.0))
 
 
 def clip_covariance(cov: np.ndarray, min_var: np.ndarray, max_var: np.ndarray) -> np.ndarray:
@@ -152,11 +158,7 @@ class CovarianceAdaptation(Updater):
         _, n, d, b = np.shape(batch.eps)
         self.n_steps = n if self.n_steps is None else self.n_steps
         if self.cov is None:
-            sigma0 = (
-                self.sigma
-                if self.sigma is not None
-                else _gradient.noise_std(_gradient.noise_draws(batch.eps))
-            )
+            sigma0 = self.sigma if self.sigma is not None else _draw_rms(batch.eps)
             self._init_cov(d, b, sigma0)
             return True
         return False
@@ -181,9 +183,10 @@ class CovarianceAdaptation(Updater):
         return np.asarray(batch.theta, dtype=float) + res.delta_theta, res.probabilities
 
 
-@register_updater("pi2_cma")
 class PI2CMA(CovarianceAdaptation):
     """PI2's mean update plus covariance adaptation from the PI2 probabilities (module docstring)."""
+
+    name = "pi2_cma"
 
     def update(self, batch: RolloutBatch) -> UpdateResult:
         theta, p = self._pi2(batch)
@@ -201,9 +204,10 @@ class PI2CMA(CovarianceAdaptation):
         self._adapt(estimate)
 
 
-@register_updater("pibb")
 class PIBB(CovarianceAdaptation):
     """PI^BB: one probability per roll-out from its total cost; mean and covariance from it (module doc)."""
+
+    name = "pibb"
 
     def probabilities(self, costs: np.ndarray) -> np.ndarray:
         """P_k = exp(-h (J_k - min J) / (max J - min J)), normalised; uniform if all J are equal, (K,)."""
@@ -220,7 +224,7 @@ class PIBB(CovarianceAdaptation):
             # First batch from the learner's (time-varying) noise: no single parameter vector per roll-out.
             theta, p = self._pi2(batch)
             return UpdateResult(theta=theta, info={"probabilities": p, "bootstrap": True})
-        p = self.probabilities(_gradient.episodic_costs(batch))
+        p = self.probabilities(episodic_costs(batch))
         mean_eps = eps.mean(axis=1)  # held noise: every sample is eps_k
         theta = np.asarray(batch.theta, dtype=float) + np.einsum("k,kdb->db", p, mean_eps)
         return UpdateResult(theta=theta, info={"weights": p})

@@ -1,0 +1,339 @@
+"""The paper's gradient baselines as updaters: REINFORCE (optimal baseline), GPOMDP and episodic Natural
+Actor-Critic (Theodorou, Buchli & Schaal, ICRA 2010, section IV: "comparison with REINFORCE, GPOMDP, eNAC").
+
+Policy: the DMP with Gaussian parameter noise, roll-out k executing theta + eps_{k,t}, eps drawn by the run's
+exploration model with the per-DOF std sigma_d that the learner hands over (``RolloutBatch.noise_std``).
+The likelihood ratio ("characteristic eligibility") of a draw v of N(0, sigma_d^2) added to parameter
+(d, b) is grad_theta log N(v; 0, sigma_d^2) = v / sigma_d^2.  Which samples of eps are draws is read off the
+noise itself (:func:`noise_draws`): a parameter's noise is a new draw where it changes value -- the first
+sample for episodic noise (``gaussian_episodic``, drawn once per roll-out and held: the default these
+methods run with), every sample for per-step Gaussian noise (``gaussian``).
+
+These are the two noise models under which the score-function estimate is the gradient of the expected
+cost: every parameter is perturbed at every sample, so theta enters the executed movement only through
+theta + eps.  The paper's most-active-basis noise perturbs one basis weight per DOF at a time; a weight
+then also acts, unperturbed, where it is not the most active, and that effect has no likelihood ratio --
+the estimate misses it (measured: cosine 0.3-0.8 with the true gradient at 2 DOF).  The updaters therefore
+refuse noise that perturbs only part of a DOF's parameters at a draw (:func:`check_full_draws`).
+
+Cost of a roll-out (what the gradients descend): J_k = phi_N + sum_t [q_t + 0.5 (theta + eps_t)^T R
+(theta + eps_t)] (:func:`~pi2_ros.core.updaters.base.episodic_costs`).
+
+Estimators (h: one parameter (d, b); <.> the mean over the K roll-outs; psi_k = sum of roll-out k's
+eligibilities; Psi_{k,t} = the sum of those drawn at or before sample t):
+
+* REINFORCE (Williams 1992) with the optimal baseline per parameter (Peters & Schaal 2008, "Reinforcement
+  learning of motor skills with policy gradients", eq. 9-10): b_h = <psi_h^2 J> / <psi_h^2>,
+  g_h = <psi_h (J - b_h)>.
+* GPOMDP (Baxter & Bartlett 2001) with time-dependent optimal baselines (Peters & Schaal 2008, eq. 13-14):
+  g_h = sum_t <Psi_{t,h} (r_t - b_{t,h})>, b_{t,h} = <Psi_{t,h}^2 r_t> / <Psi_{t,h}^2>, r_t the immediate
+  cost (phi_N added at the last sample).  With episodic noise every draw is made at t = 0, so GPOMDP and
+  REINFORCE differ only in their baselines; with per-step noise draws after t do not count for r_t.
+* eNAC (Peters & Schaal 2008, "Natural Actor-Critic", Neurocomputing 71, Table 2): least squares
+  J_k = psi_k^T w + v over roll-outs executed with the same theta; w is the natural gradient F^-1 g.  The
+  regression is determined only with at least as many roll-outs as unknowns (free parameters + 1), so, as
+  Peters and Schaal accumulate episodes until the estimate is determined, :class:`ENAC` keeps theta fixed
+  and collects on-policy roll-outs over updates until it has ``rollouts_per_unknown`` x (P + 1) of them,
+  then steps (P: free parameters, 21 / 101 / 501 for the 2 / 10 / 50-DOF arm).
+
+Update (all three): theta <- theta - learning_rate * estimate (costs are minimised).  These estimators assume
+on-policy roll-outs: reused roll-outs (``batch.reused``) are ignored (``accepts_reuse = False``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from pi2_ros.core.updaters.base import RolloutBatch, Updater, UpdateResult, episodic_costs, immediate_costs
+
+__all__ = [
+    "ENAC",
+    "GPOMDP",
+    "REINFORCE",
+    "TUNED_LEARNING_RATES",
+    "GradientUpdater",
+    "check_full_draws",
+    "eligibility",
+    "enac_regression",
+    "gpomdp_gradient",
+    "noise_draws",
+    "reinforce_gradient",
+    "tuned_learning_rate",
+]
+
+#: Learning rates tuned on the via-point task by ``pi2 bench sweep`` (docs/updaters.md), by DOF count.
+TUNED_LEARNING_RATES: dict[str, dict[int, float]] = {
+    "reinforce": {2: 3.0, 10: 0.3, 50: 0.1},
+    "gpomdp": {2: 3.0, 10: 0.3, 50: 0.1},
+    "enac": {2: 0.015, 10: 0.02, 50: 0.1},
+}
+
+
+def tuned_learning_rate(algo: str, n_dofs: int) -> float:
+    """:data:`TUNED_LEARNING_RATES`, interpolated in log(rate) over log(d) for other DOF counts."""
+    table = TUNED_LEARNING_RATES[algo]
+    if n_dofs in table:
+        return table[n_dofs]
+    ds = sorted(table)
+    return float(np.exp(np.interp(np.log(n_dofs), np.log(ds), np.log([table[d] for d in ds]))))
+
+
+# --- shared pieces ------------------------------------------------------------------------------------
+
+
+def noise_draws(eps: np.ndarray) -> np.ndarray:
+    """The independent Gaussian draws in the noise, placed at the sample where each was drawn.
+
+    Args:
+        eps: (K, N, D, B) noise.
+
+    Returns:
+        (K, N, D, B): eps[:, 0] at t = 0; eps[:, t] where eps changed from t - 1, else 0.
+    """
+    eps = np.asarray(eps, dtype=float)
+    draws = np.zeros_like(eps)
+    draws[:, 0] = eps[:, 0]
+    changed = eps[:, 1:] != eps[:, :-1]
+    draws[:, 1:] = np.where(changed, eps[:, 1:], 0.0)
+    return draws
+
+
+def check_full_draws(draws: np.ndarray, sigma: np.ndarray, who: str = "gradient") -> None:
+    """Raise ValueError unless every draw perturbs every parameter of its (noisy) DOF.
+
+    A sample t of roll-out k and DOF d either draws new values for all B parameters of d or for none
+    (episodic noise: t = 0 only; per-step noise: every t).  Noise on some bases only (the paper's
+    most-active-basis noise) has no likelihood-ratio gradient for theta (module docstring).
+    """
+    noisy = np.asarray(sigma) > 0
+    drawn = draws[:, :, noisy, :] != 0.0  # (K, N, D', B)
+    count = drawn.sum(axis=-1)
+    partial = (count > 0) & (count < draws.shape[-1])
+    # a Gaussian draw is exactly equal to the previous value (or 0) with probability 0; one basis missing
+    # by coincidence would still be caught, so allow none
+    if np.any(partial):
+        raise ValueError(
+            f"{who}: the exploration noise perturbs only some of a DOF's parameters at a time (e.g. the "
+            "most-active-basis noise); its likelihood-ratio estimate misses theta's unperturbed effect. "
+            "Run it with gaussian_episodic (default) or per-step gaussian noise."
+        )
+
+
+def eligibility(draws: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    """grad_theta log N(v; 0, sigma_d^2) = v / sigma_d^2 per draw v, (K, N, D, B); 0 for DOFs without noise.
+
+    Args:
+        draws: (K, N, D, B) from :func:`noise_draws`; sigma: (D,) the std the draws were made with.
+    """
+    sigma = np.asarray(sigma, dtype=float)
+    inv_var = np.where(sigma > 0, 1.0 / np.where(sigma > 0, sigma, 1.0) ** 2, 0.0)
+    return draws * inv_var[None, None, :, None]
+
+
+def _optimal_baseline_gradient(psi: np.ndarray, cost: np.ndarray) -> np.ndarray:
+    # g_h = <psi_h (J - b_h)>, b_h = <psi_h^2 J> / <psi_h^2>; psi (K, ...), cost broadcastable to psi.
+    p2 = psi * psi
+    den = p2.mean(axis=0)
+    b = np.where(den > 0, (p2 * cost).mean(axis=0) / np.where(den > 0, den, 1.0), 0.0)
+    return (psi * (cost - b[None])).mean(axis=0)
+
+
+def reinforce_gradient(draws: np.ndarray, sigma: np.ndarray, costs: np.ndarray) -> np.ndarray:
+    """Episodic REINFORCE with the optimal per-parameter baseline.
+
+    Args:
+        draws: (K, N, D, B) from :func:`noise_draws`; sigma: (D,) noise std; costs: (K,) J_k.
+
+    Returns:
+        (D, B) estimate of dE[J]/dtheta.
+    """
+    psi = eligibility(draws, sigma).sum(axis=1)
+    return _optimal_baseline_gradient(psi, np.asarray(costs, dtype=float)[:, None, None])
+
+
+def gpomdp_gradient(draws: np.ndarray, sigma: np.ndarray, step_costs: np.ndarray) -> np.ndarray:
+    """GPOMDP with time-dependent optimal baselines.
+
+    Args:
+        draws: (K, N, D, B); sigma: (D,); step_costs: (K, N) immediate costs r_t.
+
+    Returns:
+        (D, B) estimate of dE[J]/dtheta: sum over t of the optimal-baseline estimate for r_t with the
+        eligibility of the draws made up to t.
+    """
+    psi_t = np.cumsum(eligibility(draws, sigma), axis=1)  # (K, N, D, B)
+    r = np.asarray(step_costs, dtype=float)[:, :, None, None]
+    p2 = psi_t * psi_t
+    den = p2.mean(axis=0)
+    b = np.where(den > 0, (p2 * r).mean(axis=0) / np.where(den > 0, den, 1.0), 0.0)
+    return (psi_t * (r - b[None])).mean(axis=0).sum(axis=0)
+
+
+def enac_regression(psi: np.ndarray, costs: np.ndarray) -> tuple[np.ndarray, float]:
+    """eNAC's least squares J_k = psi_k^T w + v (Peters & Schaal 2008, Table 2).
+
+    Args:
+        psi: (K, P) summed eligibilities of K roll-outs of the same policy; costs: (K,) J_k.
+
+    Returns:
+        (w (P,), v): the natural gradient and the value. Determined when K >= P + 1 and psi has full column
+        rank; otherwise numpy's minimum-norm solution (the caller decides how many roll-outs it needs).
+    """
+    x = np.concatenate([np.asarray(psi, dtype=float), np.ones((len(psi), 1))], axis=1)
+    sol, *_ = np.linalg.lstsq(x, np.asarray(costs, dtype=float), rcond=None)
+    return sol[:-1], float(sol[-1])
+
+
+# --- updaters -----------------------------------------------------------------------------------------
+
+
+class GradientUpdater(Updater):
+    """theta <- theta - learning_rate * gradient estimate from the on-policy roll-outs of the batch.
+
+    Args:
+        learning_rate: step size [theta units per cost-gradient unit].
+        max_step: optional bound on the largest |delta theta| component (theta units), None = none; a
+            safeguard for robot runs, off in the benchmark.
+    """
+
+    accepts_reuse = False
+
+    def __init__(self, learning_rate: float = 1.0, max_step: float | None = None) -> None:
+        if not (np.isfinite(learning_rate) and learning_rate > 0):
+            raise ValueError(
+                f"{type(self).__name__}: learning_rate must be finite and > 0, got {learning_rate}"
+            )
+        if max_step is not None and not max_step > 0:
+            raise ValueError(f"{type(self).__name__}: max_step must be > 0 or None, got {max_step}")
+        self.learning_rate = float(learning_rate)
+        self.max_step = None if max_step is None else float(max_step)
+
+    def gradient(self, batch: RolloutBatch, draws: np.ndarray, sigma: np.ndarray) -> np.ndarray | None:
+        """(D, B) descent direction estimate, or None to keep theta this update (subclasses)."""
+        raise NotImplementedError
+
+    @staticmethod
+    def on_policy(batch: RolloutBatch) -> RolloutBatch:
+        """The batch without reused roll-outs (their noise is not a draw of the current policy)."""
+        if batch.reused is None or not np.any(batch.reused):
+            return batch
+        keep = ~np.asarray(batch.reused, dtype=bool)
+        return RolloutBatch(
+            theta=batch.theta,
+            eps=np.asarray(batch.eps)[keep],
+            state_costs=np.asarray(batch.state_costs)[keep],
+            terminal_costs=np.asarray(batch.terminal_costs)[keep],
+            basis=batch.basis,
+            activations=batch.activations,
+            control_weights=batch.control_weights,
+            update=batch.update,
+            reused=np.zeros(int(keep.sum()), dtype=bool),
+            coefficients=None if batch.coefficients is None else np.asarray(batch.coefficients)[keep],
+            noise_std=batch.noise_std,
+        )
+
+    def update(self, batch: RolloutBatch) -> UpdateResult:
+        batch = self.on_policy(batch)
+        theta = np.asarray(batch.theta, dtype=float)
+        if batch.noise_std is None:
+            raise ValueError(f"{type(self).__name__}: the batch does not say its noise std (noise_std)")
+        if len(batch.eps) < 2:
+            # A gradient (and a baseline) needs at least two roll-outs; keep theta.
+            return UpdateResult(theta=theta.copy(), info={"gradient_norm": 0.0, "skipped": True})
+        sigma = np.broadcast_to(batch.noise_std, (theta.shape[0],))
+        draws = noise_draws(batch.eps)
+        check_full_draws(draws, sigma, type(self).__name__)
+        grad = self.gradient(batch, draws, sigma)
+        if grad is None:
+            return UpdateResult(theta=theta.copy(), info={"gradient_norm": 0.0, "skipped": True})
+        step = -self.learning_rate * grad
+        if self.max_step is not None:
+            top = np.abs(step).max(initial=0.0)
+            if top > self.max_step:
+                step *= self.max_step / top
+        return UpdateResult(theta=theta + step, info={"gradient_norm": float(np.linalg.norm(grad))})
+
+
+class REINFORCE(GradientUpdater):
+    """Episodic REINFORCE with the optimal baseline (:func:`reinforce_gradient`)."""
+
+    name = "reinforce"
+
+    def gradient(self, batch: RolloutBatch, draws: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+        return reinforce_gradient(draws, sigma, episodic_costs(batch))
+
+
+class GPOMDP(GradientUpdater):
+    """GPOMDP with time-dependent optimal baselines (:func:`gpomdp_gradient`)."""
+
+    name = "gpomdp"
+
+    def gradient(self, batch: RolloutBatch, draws: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+        return gpomdp_gradient(draws, sigma, immediate_costs(batch))
+
+
+class ENAC(GradientUpdater):
+    """Episodic Natural Actor-Critic with a determined regression (:func:`enac_regression`).
+
+    theta stays fixed while the on-policy roll-outs of successive updates are collected; once there are
+    ceil(rollouts_per_unknown x (P + 1)) of them (P: free parameters, i.e. those of DOFs that carry their
+    own noise), it regresses and steps along w, and collection starts again at the new theta.
+
+    Args:
+        learning_rate: step along the natural gradient [dimensionless: w is in theta units x cost];
+        rollouts_per_unknown: roll-outs per unknown of the regression, >= 1 (1 = just determined);
+        max_step: as :class:`GradientUpdater`.
+    """
+
+    name = "enac"
+
+    def __init__(
+        self, learning_rate: float = 1.0, rollouts_per_unknown: float = 1.0, max_step: float | None = None
+    ) -> None:
+        super().__init__(learning_rate, max_step)
+        if not (np.isfinite(rollouts_per_unknown) and rollouts_per_unknown >= 1.0):
+            raise ValueError(f"ENAC: rollouts_per_unknown must be >= 1, got {rollouts_per_unknown}")
+        self.rollouts_per_unknown = float(rollouts_per_unknown)
+        self._source: np.ndarray | None = None
+        self._sign: np.ndarray | None = None
+        self._psi: list[np.ndarray] = []  # (P_free,) per collected roll-out
+        self._costs: list[float] = []
+
+    def couple(self, source: np.ndarray, sign: np.ndarray) -> None:
+        """Coupled DOFs copy their source's draw: only the free DOFs are unknowns of the regression."""
+        self._source, self._sign = np.asarray(source, dtype=int), np.asarray(sign, dtype=float)
+
+    def needed(self, n_dofs: int, n_bases: int) -> int:
+        """Roll-outs per regression: ceil(rollouts_per_unknown x (free parameters + 1))."""
+        free = n_dofs if self._source is None else int(np.sum(self._source == np.arange(n_dofs)))
+        return math.ceil(self.rollouts_per_unknown * (free * n_bases + 1))
+
+    def gradient(self, batch: RolloutBatch, draws: np.ndarray, sigma: np.ndarray) -> np.ndarray | None:
+        d, b = np.shape(batch.theta)
+        free = np.arange(d) if self._source is None else np.flatnonzero(self._source == np.arange(d))
+        psi = eligibility(draws, sigma).sum(axis=1)  # (K, D, B)
+        self._psi.extend(psi[:, free].reshape(len(psi), -1))
+        self._costs.extend(episodic_costs(batch).tolist())
+        if len(self._costs) < self.needed(d, b):
+            return None
+        w, _ = enac_regression(np.array(self._psi), np.array(self._costs))
+        self._psi, self._costs = [], []
+        grad = np.zeros((d, b))
+        grad[free] = w.reshape(len(free), b)
+        if self._source is None:
+            return grad
+        # a coupled DOF moves as sign x its source: the step keeps theta in the coupled subspace
+        assert self._sign is not None
+        return grad[self._source] * self._sign[:, None]
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"psi": [p.tolist() for p in self._psi], "costs": list(self._costs)}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        if not state:
+            return
+        self._psi = [np.asarray(p, dtype=float) for p in state.get("psi", [])]
+        self._costs = [float(c) for c in state.get("costs", [])]
