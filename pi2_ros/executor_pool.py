@@ -178,11 +178,15 @@ class RosExecutorPool:
         """Choose the least busy live executor for ``pending`` (one it has not tried, if any) and build its
         request message; returns (executor id, message)."""
         deadline = time.monotonic() + self.executor_wait
+        waiting = False
         while True:
             live = self.live()
             fresh = [e for e in live if e not in pending.tried] or live
             if fresh:
                 break
+            if not waiting:
+                waiting = True
+                self._say_waiting()
             if time.monotonic() > deadline:
                 raise ExecutorGone(
                     f"no live executor for task {self.context.task!r} within {self.executor_wait:.0f} s"
@@ -197,6 +201,14 @@ class RosExecutorPool:
         self.peers[target].outstanding.add(index)
         ctx = RequestContext(**{**self.context.__dict__, "executor_id": target, "attempt": pending.attempt})
         return target, request_to_msg(pending.request, ctx)
+
+    def _say_waiting(self) -> None:
+        """Say what the run waits for when no executor is live (every one gone, or this host cut off)."""
+        self.node.get_logger().warning(
+            f"waiting up to {self.executor_wait:.0f} s for an executor of task {self.context.task!r}: none "
+            f"has sent a heartbeat within {self.heartbeat_timeout:g} s (stopped, or the network is cut); "
+            "the run goes on when one is heard from, and fails after that time"
+        )
 
     def _publish(self, assigned: list[tuple[str, Any]]) -> list[tuple[Any, bytes]]:
         """Publish the assigned requests as one RolloutRequestBatch per executor (in first-assigned order);

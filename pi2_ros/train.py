@@ -42,6 +42,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="continue the run recorded in BAG (its task and configuration; the other "
                              "options set only executors and logs); records to --bag (default: BAG-resumed)")
     parser.add_argument("--log-dir", type=Path, help="where the executors' logs go (default: a temp dir)")
+    hosts = parser.add_argument_group("executors on other hosts (docs/multi-host.md)")
+    hosts.add_argument("--min-executors", type=int, metavar="N",
+                       help="executors to wait for before training, counting those started on other hosts "
+                            "(default: --executors, at least 1); --executors 0 starts the learner alone")
+    hosts.add_argument("--discovery-server", metavar="ADDRESS[:PORT]",
+                       help="discover through the Fast DDS discovery server at this address instead of "
+                            "multicast: sets ROS_DISCOVERY_SERVER for every process started here")
+    hosts.add_argument("--start-discovery-server", action="store_true",
+                       help="also run that discovery server here, listening on ADDRESS:PORT")
 
 
 def learner_parameters(args: argparse.Namespace) -> dict[str, Any]:
@@ -75,7 +84,8 @@ def learner_parameters(args: argparse.Namespace) -> dict[str, Any]:
             params[name] = value
     if args.algo is not None and args.algo != "pi2":
         params.update(_algorithm_parameters(args.algo, params))
-    params["min_executors"] = max(1, args.executors)
+    wanted = getattr(args, "min_executors", None)
+    params["min_executors"] = max(1, args.executors if wanted is None else wanted)
     if args.bag is not None:
         params["bag"] = str(args.bag)
     return params
@@ -101,8 +111,8 @@ def _algorithm_parameters(algo: str, params: dict[str, Any]) -> dict[str, Any]:
 def run(args: argparse.Namespace) -> int:
     from pi2_ros.processes import NodeProcess, ros2_run_path
 
-    if args.executors < 1:
-        raise SystemExit("pi2 train: --executors must be >= 1")
+    if args.executors < 0:
+        raise SystemExit("pi2 train: --executors must be >= 0")
     if args.resume is not None:  # the recorded run decides task and configuration (recording/resume.py)
         from pi2_ros.recording.reader import BagError, open_bag
         from pi2_ros.recording.resume import default_bag
@@ -134,6 +144,7 @@ def run(args: argparse.Namespace) -> int:
     previous = signal.signal(signal.SIGINT, _interrupt)
     previous_term = signal.signal(signal.SIGTERM, _interrupt)
     try:
+        started += _discovery_server(args, log_dir)
         for i in range(args.executors):
             executor_id = f"{exe}_{i}_{os.getpid()}"
             argv = [str(ros2_run_path(package, exe)), "--ros-args", "-p", f"executor_id:={executor_id}"]
@@ -162,3 +173,30 @@ def run(args: argparse.Namespace) -> int:
             p.stop()
         signal.signal(signal.SIGINT, previous)
         signal.signal(signal.SIGTERM, previous_term)
+
+
+def _discovery_server(args: argparse.Namespace, log_dir: Path) -> list[Any]:
+    """With ``--discovery-server``: point every process started from here at it (ROS_DISCOVERY_SERVER),
+    and with ``--start-discovery-server`` start it; returns the server's process, if started."""
+    if args.discovery_server is None:
+        if args.start_discovery_server:
+            raise SystemExit("pi2 train: --start-discovery-server needs --discovery-server ADDRESS:PORT")
+        return []
+    from pi2_ros.discovery import parse_address, server_command
+    from pi2_ros.processes import NodeProcess
+
+    try:
+        address, port = parse_address(args.discovery_server)
+    except ValueError as exc:
+        raise SystemExit(f"pi2 train: --discovery-server: {exc}") from exc
+    os.environ["ROS_DISCOVERY_SERVER"] = f"{address}:{port}"
+    if not args.start_discovery_server:
+        return []
+    argv, env = server_command(address, port)
+    server = NodeProcess("discovery_server", argv, log_path=log_dir / "discovery_server.log", env=env)
+    if not server.wait_for_output("Server is running", 30):
+        out = server.output()
+        server.stop()
+        raise SystemExit(f"pi2 train: the discovery server on {address}:{port} did not start: {out[-1000:]}")
+    print(f"pi2 train: discovery server on {address}:{port}", flush=True)
+    return [server]
