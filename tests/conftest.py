@@ -106,6 +106,15 @@ def after_sigkill():
     remove_unmapped_segments(_shm_segments() - before)
 
 
+def _other_domains_port(name: str) -> bool:
+    """Whether ``name`` is the segment of a port of another ROS domain (another test run's): Fast DDS names
+    a port's segment fastrtps_port<port>, and the ports of domain d are 7400 + 250 d + [0, 250)."""
+    port = name.removeprefix("fastrtps_port")
+    if port == name or not port.isdigit():
+        return False
+    return (int(port) - 7400) // 250 != int(os.environ["ROS_DOMAIN_ID"])
+
+
 @pytest.fixture(autouse=True)
 def no_leftovers():
     """Fail a test that leaves a child process or a new Fast DDS shared-memory segment behind."""
@@ -115,7 +124,7 @@ def no_leftovers():
     assert not left, f"test left child processes running: {left}"
     # With no child of ours alive, a new segment that no live process maps is one our processes left
     # behind (a segment mapped by a live process belongs to a concurrent run on this machine).
-    new_shm = _shm_segments() - shm_before
+    new_shm = {name for name in _shm_segments() - shm_before if not _other_domains_port(name)}
     leaked = new_shm - _mapped_shm() if new_shm else set()
     assert not leaked, f"test left Fast DDS shared-memory segments in /dev/shm: {sorted(leaked)}"
 

@@ -38,6 +38,7 @@ import numpy as np
 from pi2_ros.core.executors import submit
 from pi2_ros.core.exploration import Exploration
 from pi2_ros.core.pi2 import Projection, rollout_control_costs, validate_costs
+from pi2_ros.core.prefetch import Prefetch
 from pi2_ros.core.task import Executor, RolloutRequest, RolloutResult, Task
 from pi2_ros.core.updaters import RolloutBatch, Updater, UpdateResult
 
@@ -258,11 +259,7 @@ class Learner:
         self.activations = task.activations()
         self.control_weights = np.asarray(task.control_weights(), dtype=float)
         self._projection = Projection(self.basis, self.control_weights)
-        self._prefetched: tuple[list[RolloutRequest], list[RolloutResult]] | None = None
-        # The new roll-outs in flight with an evaluation (requests, their stacked eps), and, computed while
-        # they run, the same with their projection coefficients, for when they all succeed (see step).
-        self._in_flight: tuple[list[RolloutRequest], np.ndarray] | None = None
-        self._draft: tuple[list[RolloutRequest], np.ndarray, np.ndarray] | None = None
+        self._next: Prefetch | None = None  # the next update's new roll-outs, run with the evaluation
         n, d, b = self._shape
         if state is None:
             self.theta = np.array(task.initial_theta(), dtype=float)
@@ -295,43 +292,9 @@ class Learner:
             exploration_state=self.exploration.state_dict(),
             curve=list(self.curve),
             curve_rollouts=list(self.curve_rollouts),
-            prefetched=self._prefetched_dict(),
+            prefetched=self._next.to_dict() if self._next is not None and self._next.results is not None
+            else None,
         )
-
-    def _prefetched_dict(self) -> dict[str, Any] | None:
-        if self._prefetched is None:
-            return None
-        requests, results = self._prefetched
-        eps = np.array([r.eps for r in requests], dtype=float)
-        return {
-            "update": int(requests[0].update),
-            "eps": {"shape": list(eps.shape), "data": eps.ravel().tolist()},
-            "seeds": [r.seed for r in requests],
-            "results": [
-                {"status": r.status, "message": r.message, "state_costs": np.asarray(r.state_costs).tolist(),
-                 "terminal_cost": float(r.terminal_cost), "measurements": dict(r.measurements)}
-                for r in results
-            ],
-        }
-
-    def _load_prefetched(self, data: dict[str, Any] | None) -> None:
-        if data is None:
-            self._prefetched = None
-            return
-        eps = np.asarray(data["eps"]["data"], dtype=float).reshape(data["eps"]["shape"])
-        u = int(data["update"])
-        requests = [
-            RolloutRequest(self.config.run_id, u, k, self.theta.copy(), eps[k], seed=data["seeds"][k])
-            for k in range(len(eps))
-        ]
-        results = [
-            RolloutResult(
-                self.config.run_id, u, k, r["status"], r["message"], np.asarray(r["state_costs"], float),
-                float(r["terminal_cost"]), dict(r["measurements"]),
-            )
-            for k, r in enumerate(data["results"])
-        ]
-        self._prefetched = (requests, results)
 
     def load_state(self, state: LearnerState) -> None:
         """Restore a snapshot taken by :meth:`state` (possibly after a JSON round trip)."""
@@ -356,12 +319,12 @@ class Learner:
         self.n_rollouts = int(state.n_rollouts)
         self._reuse_eps, self._reuse_q, self._reuse_phi = r_eps, r_q, r_phi
         self._reuse_coef = self._projection.coefficients(r_eps)
-        self._draft = None
         self.updater.load_state_dict(state.updater_state)
         self.exploration.load_state_dict(state.exploration_state)
         self.curve = [float(c) for c in state.curve]
         self.curve_rollouts = [int(c) for c in state.curve_rollouts]
-        self._load_prefetched(state.prefetched)
+        self._next = (None if state.prefetched is None
+                      else Prefetch.from_dict(state.prefetched, self.config.run_id, self.theta))
 
     # --- loop -----------------------------------------------------------------------------------------
 
@@ -413,12 +376,13 @@ class Learner:
         )
         new, new_eps = self._sample(n_new) if prefetch else ([], None)
         collect = self._submit([req, *new])
-        self._in_flight = (new, new_eps) if prefetch else None
-        theta, update = self.theta.copy(), self.update
+        self._next = Prefetch(new, new_eps) if prefetch else None
+        theta, update, ahead = self.theta.copy(), self.update, self._next
 
         def finish() -> tuple[float, RolloutResult]:
             res, *rest = collect()
-            self._prefetched = (new, rest) if prefetch else None
+            if ahead is not None:
+                ahead.collected(rest)
             if not res.ok:
                 raise RuntimeError(f"evaluation roll-out after update {update} failed: {res.message}")
             q, phi = validate_costs(
@@ -461,109 +425,98 @@ class Learner:
         return phi + q.sum(axis=1) + self._projection.control_costs(theta, coef).sum(axis=1)
 
     def step(self, prefetch_next: bool = False) -> UpdateInfo:
-        """Run one update; returns what happened.
+        """Run one update (Table I): new roll-outs + kept ones -> the updater's theta_{u+1} -> the reuse
+        buffer re-expressed relative to it -> the noiseless evaluation.
 
-        ``prefetch_next``: run the next update's new roll-outs with this update's evaluation (pipelining).
+        ``prefetch_next``: run the next update's new roll-outs with this update's evaluation (pipelining,
+        :mod:`pi2_ros.core.prefetch`).
         """
-        cfg = self.config
-        n, d, b = self._shape
         u = self.update
-        if self._prefetched is not None and self._prefetched[0] and self._prefetched[0][0].update == u:
-            requests, results = self._prefetched
-        else:
-            requests, _ = self._sample()
-            results = self._execute(requests)
-        self._prefetched = None
-        draft, self._draft = self._draft, None
-        n_new = len(requests)
-        self.n_rollouts += n_new
-        ok = [k for k, r in enumerate(results) if r.ok]
-        for k in ok:
-            if np.asarray(results[k].state_costs).shape != (n,):
-                raise ValueError(
-                    f"roll-out {k} of update {u} returned {np.shape(results[k].state_costs)} state costs,"
-                    f" expected ({n},)"
-                )
-        if draft is not None and draft[0] is requests and len(ok) == n_new:
-            new_eps, new_coef = draft[1], draft[2]
-        else:
-            new_eps = np.array([requests[k].eps for k in ok], dtype=float).reshape(len(ok), n, d, b)
-            new_coef = self._projection.coefficients(new_eps)
-        # The batch's noise stays in two parts (new roll-outs, reuse buffer): PI2 needs only the coefficients,
-        # and an updater that reads batch.eps gets the two concatenated.
-        n_ok = len(new_eps)
-        coef = np.concatenate([new_coef, self._reuse_coef])
-        q = np.concatenate([np.array([results[k].state_costs for k in ok]).reshape(-1, n), self._reuse_q])
-        phi = np.concatenate([np.array([results[k].terminal_cost for k in ok], dtype=float), self._reuse_phi])
-        reused = np.concatenate([np.zeros(len(ok), bool), np.ones(len(self._reuse_eps), bool)])
-        if len(coef) == 0:
-            raise RuntimeError(f"update {u}: every roll-out failed: {results[0].message}")
-        batch = RolloutBatch(
-            theta=self.theta.copy(),
-            eps=(new_eps, self._reuse_eps),
-            state_costs=q,
-            terminal_costs=phi,
-            basis=self.basis,
-            activations=self.activations,
-            control_weights=self.control_weights,
-            update=u,
-            reused=reused,
-            coefficients=coef,
-            noise_std=self.exploration.std(u),
-        )
+        fresh = self._new_rollouts()
+        batch, new_eps = self._batch(fresh)
         t0 = time.perf_counter()
         result: UpdateResult = self.updater.update(batch)
         update_time = time.perf_counter() - t0
         self.updater.tell(batch, result)
         theta_old, theta_new = self.theta, np.asarray(result.theta, dtype=float)
-        if theta_new.shape != (d, b) or not np.all(np.isfinite(theta_new)):
+        if theta_new.shape != self.theta.shape or not np.all(np.isfinite(theta_new)):
             raise RuntimeError(f"updater {self.updater.name!r} returned invalid theta at update {u}")
-        self.theta = theta_new
-        self.update = u + 1
+        self.theta, self.update = theta_new, u + 1
 
         # The next roll-outs need only theta_new: start them now, and do the rest of this update's
         # bookkeeping while they run (it draws nothing from the generator, so the order does not matter).
-        finish = None
-        if cfg.evaluate:
-            n_new = cfg.new_per_update if cfg.n_reuse > 0 else cfg.n_rollouts  # reuse is non-empty below
-            finish = self._begin_evaluation(prefetch_next, n_new)
-        batch_costs = self._total_costs(theta_old, coef, q, phi)
-        if cfg.n_reuse > 0:
-            # Same executed parameters theta_old + eps, re-expressed relative to theta_new (module docstring).
-            # One roll-out at a time: its (N, D, B) sum stays in the cache, and its coefficients are the
-            # same bit for bit as the whole batch's (each row depends on its own noise only).
-            shift = theta_old - theta_new
-
-            def row(k: int) -> np.ndarray:
-                return new_eps[k] if k < n_ok else self._reuse_eps[k - n_ok]
-
-            coef_rel = np.stack([self._projection.coefficients((row(k) + shift)[None])[0]
-                                 for k in range(len(q))])
-            keep = np.argsort(self._total_costs(theta_new, coef_rel, q, phi), kind="stable")[: cfg.n_reuse]
-            self._reuse_eps = np.stack([row(k) + shift for k in keep])
-            self._reuse_coef, self._reuse_q, self._reuse_phi = coef_rel[keep], q[keep], phi[keep]
-        if finish is not None and self._in_flight is not None:
-            in_flight, in_flight_eps = self._in_flight
-            self._draft = (in_flight, in_flight_eps, self._projection.coefficients(in_flight_eps))
-
-        eval_cost, eval_res = (None, None)
+        finish = self._begin_evaluation(prefetch_next, self._new_count()) if self.config.evaluate else None
+        batch_costs = self._total_costs(theta_old, batch.coefficients, batch.state_costs,
+                                        batch.terminal_costs)
+        if self.config.n_reuse > 0:
+            self._keep_best(theta_old, new_eps, batch)
+        if self._next is not None:
+            self._next.precompute(self._projection)
+        eval_cost, eval_res = finish() if finish is not None else (None, None)
         if finish is not None:
-            eval_cost, eval_res = finish()
             self.curve.append(eval_cost)
             self.curve_rollouts.append(self.n_rollouts)
         return UpdateInfo(
-            update=u,
-            theta_old=theta_old,
-            theta=theta_new.copy(),
-            eval_cost=eval_cost,
-            eval_result=eval_res,
-            batch_costs=batch_costs,
-            reused=reused,
-            n_rollouts=self.n_rollouts,
-            n_failed=len(results) - len(ok),
-            update_time_s=update_time,
-            updater_info=result.info,
+            update=u, theta_old=theta_old, theta=theta_new.copy(), eval_cost=eval_cost, eval_result=eval_res,
+            batch_costs=batch_costs, reused=batch.reused, n_rollouts=self.n_rollouts,
+            n_failed=len(fresh.requests) - len(new_eps), update_time_s=update_time, updater_info=result.info,
         )
+
+    def _new_count(self) -> int:
+        """New roll-outs of every update after the first (the reuse buffer is full from then on)."""
+        return self.config.new_per_update if self.config.n_reuse > 0 else self.config.n_rollouts
+
+    def _new_rollouts(self) -> Prefetch:
+        """This update's new roll-outs with their results: the prefetched ones, else sampled and run now."""
+        fresh, self._next = self._next, None
+        if fresh is None or not fresh.ready_for(self.update):
+            requests, eps = self._sample()
+            fresh = Prefetch(requests, eps, results=self._execute(requests))
+        self.n_rollouts += len(fresh.requests)
+        n = self._shape[0]
+        for k, r in enumerate(fresh.results):
+            if r.ok and np.asarray(r.state_costs).shape != (n,):
+                raise ValueError(f"roll-out {k} of update {self.update} returned {np.shape(r.state_costs)} "
+                                 f"state costs, expected ({n},)")
+        return fresh
+
+    def _batch(self, fresh: Prefetch) -> tuple[RolloutBatch, np.ndarray]:
+        """The update's batch: the new roll-outs that succeeded, then the reuse buffer; and the new ones'
+        noise (K_ok, N, D, B). The noise stays in two parts: PI2 needs only the coefficients, and an updater
+        that reads batch.eps gets the two concatenated."""
+        n = self._shape[0]
+        ok = [r for r in fresh.results if r.ok]
+        new_eps, new_coef = fresh.noise_of_successes(self._projection)
+        coef = np.concatenate([new_coef, self._reuse_coef])
+        if len(coef) == 0:
+            raise RuntimeError(f"update {self.update}: every roll-out failed: {fresh.results[0].message}")
+        q = np.concatenate([np.array([r.state_costs for r in ok]).reshape(-1, n), self._reuse_q])
+        phi = np.concatenate([np.array([r.terminal_cost for r in ok], dtype=float), self._reuse_phi])
+        return RolloutBatch(
+            theta=self.theta.copy(), eps=(new_eps, self._reuse_eps), state_costs=q, terminal_costs=phi,
+            basis=self.basis, activations=self.activations, control_weights=self.control_weights,
+            update=self.update, coefficients=coef, noise_std=self.exploration.std(self.update),
+            reused=np.concatenate([np.zeros(len(ok), bool), np.ones(len(self._reuse_eps), bool)]),
+        ), new_eps
+
+    def _keep_best(self, theta_old: np.ndarray, new_eps: np.ndarray, batch: RolloutBatch) -> None:
+        """Refill the reuse buffer: every roll-out of ``batch`` executed theta_old + eps, re-expressed
+        relative to the new theta (module docstring); the ``n_reuse`` cheapest under it are kept.
+
+        One roll-out at a time: its (N, D, B) sum stays in the cache, and its coefficients are the same bit
+        for bit as the whole batch's (each row depends on its own noise only)."""
+        shift = theta_old - self.theta
+        n_new = len(new_eps)
+
+        def row(k: int) -> np.ndarray:
+            return new_eps[k] if k < n_new else self._reuse_eps[k - n_new]
+
+        q, phi = batch.state_costs, batch.terminal_costs
+        coef_rel = np.stack([self._projection.coefficients((row(k) + shift)[None])[0] for k in range(len(q))])
+        cost = self._total_costs(self.theta, coef_rel, q, phi)
+        keep = np.argsort(cost, kind="stable")[: self.config.n_reuse]
+        self._reuse_eps = np.stack([row(k) + shift for k in keep])
+        self._reuse_coef, self._reuse_q, self._reuse_phi = coef_rel[keep], q[keep], phi[keep]
 
     def learn(self, n_updates: int | None = None) -> list[float]:
         """Run ``n_updates`` (default config.n_updates) updates; returns the learning curve (noiseless costs,
