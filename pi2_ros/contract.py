@@ -251,14 +251,14 @@ def request_batch(requests: list[msg.RolloutRequest]) -> msg.RolloutRequestBatch
     once, and out of every request that has the same (all of them, when they come from one update): a 50-DOF
     request shrinks from 11 KB to 6 KB. The request messages are changed in place."""
     if not requests:
-        return msg.RolloutRequestBatch()
+        return msg.RolloutRequestBatch(contract_version=CONTRACT_VERSION)
     theta, dmp = requests[0].theta, requests[0].dmp
     for r in requests:
         if r.theta is theta or r.theta == theta:
             r.theta = array.array("d")
         if r.dmp is dmp or r.dmp == dmp:
             r.dmp = msg.DmpDefinition()
-    return msg.RolloutRequestBatch(theta=theta, dmp=dmp, requests=requests)
+    return msg.RolloutRequestBatch(contract_version=CONTRACT_VERSION, theta=theta, dmp=dmp, requests=requests)
 
 
 def batch_requests(batch: msg.RolloutRequestBatch) -> list[msg.RolloutRequest]:
@@ -397,7 +397,9 @@ def result_to_msg(
 ) -> msg.RolloutResult:
     """Build the RolloutResult message for ``result`` (a refused request has status "refused")."""
     names = sorted(result.measurements)
-    trajectory = np.zeros(0) if result.trajectory is None else np.ravel(result.trajectory).astype(float)
+    trajectory = np.zeros((0, 0)) if result.trajectory is None else np.asarray(result.trajectory, dtype=float)
+    if trajectory.size:
+        trajectory = trajectory.reshape(len(trajectory), -1)  # (N, n_dofs); a 1-DOF task may give (N,)
     return msg.RolloutResult(
         contract_version=CONTRACT_VERSION,
         run_id=result.run_id,
@@ -411,7 +413,8 @@ def result_to_msg(
         terminal_cost=float(result.terminal_cost),
         measurement_names=names,
         measurement_values=_f64([result.measurements[k] for k in names]),
-        trajectory=_f64(trajectory),
+        trajectory_dofs=int(trajectory.shape[1]) if trajectory.size else 0,
+        trajectory=_f64(trajectory.reshape(-1)),
         execution_time=float(execution_time),
     )
 
@@ -452,8 +455,11 @@ def result_from_msg(m: msg.RolloutResult, n_steps: int) -> RolloutResult:
             f"{where}: {len(m.measurement_names)} measurement names but {len(m.measurement_values)} values"
         )
     trajectory = np.asarray(m.trajectory, dtype=float)
+    if trajectory.size and trajectory.size != n_steps * int(m.trajectory_dofs):
+        raise ContractError(f"{where}: trajectory has {trajectory.size} values, expected one row of "
+                            f"trajectory_dofs = {m.trajectory_dofs} per time step ({n_steps})")
     return RolloutResult(
         **ids, status="ok", message=m.message, state_costs=q, terminal_cost=float(m.terminal_cost),
         measurements=dict(zip(m.measurement_names, map(float, m.measurement_values), strict=True)),
-        trajectory=trajectory.reshape(n_steps, -1) if trajectory.size else None,
+        trajectory=trajectory.reshape(n_steps, int(m.trajectory_dofs)) if trajectory.size else None,
     )

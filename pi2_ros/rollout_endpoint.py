@@ -13,7 +13,7 @@ from collections.abc import Callable
 from rclpy.node import Node
 
 from pi2_msgs.msg import RolloutRequest, RolloutRequestBatch, RolloutResult, RolloutResultBatch
-from pi2_ros.contract import batch_requests
+from pi2_ros.contract import CONTRACT_VERSION, batch_requests
 from pi2_ros.topics import REQUEST_BATCHES, REQUESTS, RESULT_BATCHES, RESULTS, WORK_QOS
 
 __all__ = ["RolloutEndpoint"]
@@ -42,7 +42,7 @@ class RolloutEndpoint:
     def _on_batch(self, batch: RolloutRequestBatch) -> None:
         results = [r for r in map(self._handle, batch_requests(batch)) if r is not None]
         if results:
-            self._batches.publish(RolloutResultBatch(results=results))
+            self._batches.publish(RolloutResultBatch(contract_version=CONTRACT_VERSION, results=results))
 
     def publish(self, result: RolloutResult) -> None:
         """Send a result that ``handle`` did not return (one that finished later)."""

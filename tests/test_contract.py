@@ -156,3 +156,20 @@ def test_a_batched_request_without_theta_anywhere_is_refused_naming_it():
     (r,) = batch_requests(RolloutRequestBatch(requests=[m]))
     with pytest.raises(ContractError, match="theta has 0 values, expected n_dofs \\* n_bases = 2 \\* 10"):
         request_from_msg(r)
+
+
+def test_a_trajectory_travels_with_its_columns_and_a_wrong_size_is_refused():
+    from pi2_ros.contract import ContractError, result_from_msg, result_to_msg
+    from pi2_ros.core.task import RolloutResult
+
+    n_steps = 4
+    traj = np.arange(n_steps * 3, dtype=float).reshape(n_steps, 3)
+    result = RolloutResult("r", 0, 1, "ok", state_costs=np.ones(n_steps), terminal_cost=0.5, trajectory=traj)
+    m = result_to_msg(result, "ex")
+    assert m.trajectory_dofs == 3
+    assert np.array_equal(result_from_msg(m, n_steps).trajectory, traj)
+    m.trajectory_dofs = 2
+    with pytest.raises(ContractError, match="12 values, expected one row of trajectory_dofs = 2"):
+        result_from_msg(m, n_steps)
+    without = result_to_msg(RolloutResult("r", 0, 1, "ok", state_costs=np.ones(n_steps)), "ex")
+    assert without.trajectory_dofs == 0 and len(without.trajectory) == 0

@@ -3,7 +3,11 @@ recorded roll-out cost bit for bit."""
 
 from __future__ import annotations
 
+import json
+import math
 import os
+import shutil
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -35,6 +39,87 @@ def ros_bag(tmp_path_factory):
         ex.stop()
         shm_clean(before)
     return tmp / "run"
+
+
+def test_every_common_reader_decodes_every_message_of_a_real_run(ros_bag):
+    """rosbags (AnyReader), mcap with mcap-ros2-support, and mcap with rclpy each decode every message of
+    every topic, and all three read the same values."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from rclpy.serialization import deserialize_message
+    from rosbags.highlevel import AnyReader
+    from test_message_bytes import _plain
+
+    from pi2_ros.recording.types import message_class
+
+    with open_bag(ros_bag) as bag:
+        counts = {t: s.count for t, s in bag.topics.items()}
+    assert {"/pi2/run_info", "/pi2/rollout_request_batches", RESULT_BATCHES, UPDATES} <= set(counts)
+    by_rclpy: dict[str, list] = {t: [] for t in counts}
+    by_mcap_ros2: dict[str, list] = {t: [] for t in counts}
+    with (ros_bag / "run.mcap").open("rb") as f:
+        for schema, channel, message, decoded in make_reader(
+                f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(log_time_order=True):
+            by_mcap_ros2[channel.topic].append(_plain(decoded))
+            by_rclpy[channel.topic].append(_plain(deserialize_message(message.data,
+                                                                      message_class(schema.name))))
+    by_rosbags: dict[str, list] = {t: [] for t in counts}
+    with AnyReader([ros_bag]) as reader:
+        for connection, _, raw in reader.messages():
+            by_rosbags[connection.topic].append(_plain(reader.deserialize(raw, connection.msgtype)))
+    for topic, n in counts.items():
+        assert len(by_rclpy[topic]) == len(by_mcap_ros2[topic]) == len(by_rosbags[topic]) == n > 0, topic
+        assert by_mcap_ros2[topic] == by_rclpy[topic], topic
+        assert by_rosbags[topic] == by_rclpy[topic], topic
+
+
+FOXGLOVE = ("@mcap/core@2.2.2", "@foxglove/rosmsg@5.0.5", "@foxglove/rosmsg2-serialization@3.1.0")
+
+
+def _json_like(value: object) -> object:
+    """A decoded value as Foxglove's decoder prints it as JSON: numbers as floats (NaN as null), integers
+    beyond 2^53 as their digits."""
+    if isinstance(value, bool) or value is None or isinstance(value, str):
+        return value
+    if isinstance(value, int):
+        return str(value) if abs(value) > 2**53 - 1 else float(value)
+    if isinstance(value, float):
+        return None if math.isnan(value) else value
+    if isinstance(value, list):
+        return [_json_like(v) for v in value]
+    return {k: _json_like(v) for k, v in value.items()}
+
+
+def test_foxglove_decodes_every_message_of_a_real_run(ros_bag):
+    """Foxglove's TypeScript decoder (@foxglove/rosmsg2-serialization, with node from the npm registry)
+    reads every message with no byte left over, and the values rclpy reads."""
+    from rclpy.serialization import deserialize_message
+    from test_message_bytes import _plain
+
+    from pi2_ros.recording.types import message_class
+
+    node, npm = shutil.which("node"), shutil.which("npm")
+    if node is None or npm is None:
+        pytest.skip("node and npm are not installed")
+    modules = REPO / "build" / "foxglove"
+    if not (modules / "node_modules" / "@foxglove" / "rosmsg2-serialization").exists():
+        got = subprocess.run([npm, "install", "--prefix", str(modules), "--no-audit", "--no-fund", "--silent",
+                              *FOXGLOVE], capture_output=True, text=True, timeout=600)
+        if got.returncode != 0:
+            pytest.skip(f"npm could not install Foxglove's decoder: {got.stderr.strip()[-300:]}")
+    out = subprocess.run([node, str(REPO / "tests" / "foxglove_decode.js"), str(ros_bag / "run.mcap")],
+                         capture_output=True, text=True, timeout=120,
+                         env={**os.environ, "NODE_PATH": str(modules / "node_modules")})
+    assert out.returncode == 0, out.stderr
+    decoded = json.loads(out.stdout)
+    with open_bag(ros_bag) as bag:
+        want: dict[str, list] = {t: [] for t in bag.topics}
+        for m in bag.raw():
+            want[m.topic].append(_json_like(_plain(deserialize_message(m.data, message_class(m.msgtype)))))
+    assert set(decoded["topics"]) == set(want)
+    for topic, messages in want.items():
+        assert decoded["trailing"][topic] == 0, topic
+        assert [_json_like(m) for m in decoded["topics"][topic]] == messages, topic
 
 
 def test_rerun_reproduces_every_recorded_cost(ros_bag, capsys):

@@ -1,7 +1,7 @@
 # Executor -> learner, periodically: announcement and heartbeat. An executor not heard from for
 # a few periods is considered dead and its roll-outs are reissued to another one.
 
-uint16 CONTRACT_VERSION=4
+uint16 CONTRACT_VERSION=5
 uint16 contract_version
 
 string executor_id       # unique, e.g. "arm_sim_<host>_<pid>"

@@ -1,12 +1,13 @@
 # Learner -> executor: run one roll-out of the DMP with parameters theta + eps_t (paper Table I, step 1).
+#
+# Field order: every float64[] starts 4 bytes past an 8-byte boundary (msg_defs/README.md, "Byte layout").
 
-uint16 CONTRACT_VERSION=4
+uint16 CONTRACT_VERSION=5
 uint16 contract_version  # must equal CONTRACT_VERSION; an executor refuses any other
 
 string run_id            # identifies the training run; results of other runs are ignored
 uint32 update            # update (iteration) index this roll-out belongs to
 int32 rollout            # roll-out index within the update; -1 for the noiseless evaluation roll-out
-bool evaluation          # true for the noiseless roll-out of Table I, step 6
 uint32 attempt           # 0 for the first issue, +1 for each reissue (timeout or failure)
 string executor_id       # the executor meant to run it; empty = any executor
 string task              # task name, e.g. "viapoint" or "dog"
@@ -16,19 +17,18 @@ int64 seed
 
 pi2_msgs/DmpDefinition dmp
 
+bool return_trajectory   # ask for the joint trajectory in the result (plots, replay checks)
 float64[] theta          # n_dofs * n_bases, row-major (dof, basis)
 
 # Exploration noise eps_t, piecewise constant in time (compact form of an (N, n_dofs, n_bases) array):
 # segment s holds from time step noise_start_steps[s] up to the next segment's start (or the end).
 # Per-step Gaussian noise is N segments; the paper's most-active-basis noise is n_bases segments.
 # No segments = a noiseless roll-out.
-uint32[] noise_start_steps    # S strictly increasing step indices, the first 0
+bool evaluation               # true for the noiseless roll-out of Table I, step 6 (no noise segments)
 float64[] noise               # S * n_dofs * n_bases, row-major (segment, dof, basis); or, when
                               # noise_basis is not empty, S * n_dofs, row-major (segment, dof)
+uint32[] noise_start_steps    # S strictly increasing step indices, the first 0
 # Basis form (the learner sends it whenever every segment's noise sits on one basis function, the same for
 # every DOF, as the paper's most-active-basis noise does): per segment the index of that basis function;
-# every other basis gets 0. Empty = the full (segment, dof, basis) block. (Contract v4; v3 sent a flat
-# index per value, a third of a request.)
+# every other basis gets 0. Empty = the full (segment, dof, basis) block.
 uint32[] noise_basis          # S basis indices, each < n_bases
-
-bool return_trajectory   # ask for the joint trajectory in the result (plots, replay checks)
