@@ -13,7 +13,7 @@ from setuptools import find_packages, setup
 NODES = {
     "pi2_ros": {
         "learner": "pi2_ros.learner_node:main",
-        "hardware_executor": "pi2_ros.hardware_executor:main",
+        "hardware_executor": "pi2_ros.executors.hardware.node:main",
         "fake_robot": "pi2_ros.fake_robot:main",
     },
     "pi2_sim": {

@@ -14,7 +14,7 @@ ENTRY = {
     "learner": "pi2_ros.learner_node:main",
     "arm_sim": "pi2_sim.executor_node:main_arm",
     "dog_sim": "pi2_sim.executor_node:main_dog",
-    "hardware_executor": "pi2_ros.hardware_executor:main",
+    "hardware_executor": "pi2_ros.executors.hardware.node:main",
 }
 
 

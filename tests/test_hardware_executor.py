@@ -1,7 +1,7 @@
 """The hardware executor against the fake robot: standard JointTrajectory out, JointState in, safety first.
 
 Each ROS test starts its own processes (``python -m pi2_ros.fake_robot`` playing a ros2_control
-JointTrajectoryController + joint_state_broadcaster, ``python -m pi2_ros.hardware_executor``), both
+JointTrajectoryController + joint_state_broadcaster, ``python -m pi2_ros.executors.hardware.node``), both
 configured by the shipped example pi2_ros/config/hardware_viapoint.yaml, and an in-process "operator" node
 that sends requests, watches the trajectory topic (what the fake receives), the joint states and results,
 and publishes abort / re-arm / confirm. Readiness is waited for on the graph and on the executor's log
@@ -39,23 +39,15 @@ from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from pi2_msgs.msg import RolloutResult  # noqa: E402
 from pi2_ros.contract import RequestContext, request_to_msg  # noqa: E402
+from pi2_ros.core.measured import measured_derivatives  # noqa: E402
 from pi2_ros.core.task import RolloutRequest as CoreRequest  # noqa: E402
 from pi2_ros.core.task import run_rollout  # noqa: E402
-from pi2_ros.hardware_executor import (  # noqa: E402
-    COMMAND_QOS,
-    JOINT_STATE_QOS,
-    OPERATOR_QOS,
-    PROMPT_QOS,
-    check_limits,
-    integrate_at_rate,
-    measured_derivatives,
-    resample,
-    return_profile,
-)
+from pi2_ros.executors.hardware.node import COMMAND_QOS, JOINT_STATE_QOS, OPERATOR_QOS, PROMPT_QOS  # noqa: E402
 from pi2_ros.processes import NodeProcess  # noqa: E402
 from pi2_ros.topics import REQUESTS, RESULTS, WORK_QOS  # noqa: E402
 from pi2_sim.tasks import make_task  # noqa: E402
 
+HW = "pi2_ros.executors.hardware.node"
 REPO = Path(__file__).resolve().parent.parent
 CONFIG = REPO / "pi2_ros" / "config" / "hardware_viapoint.yaml"
 TRAJ = "/joint_trajectory_controller/joint_trajectory"
@@ -71,7 +63,7 @@ RUN_ID = EXECUTOR_ID
 
 def _node_process(name: str, module: str, tmp_path: Path, *params: str) -> NodeProcess:
     argv = [sys.executable, "-m", module, "--ros-args", "--params-file", str(CONFIG)]
-    if module == "pi2_ros.hardware_executor":
+    if module == HW:
         params = (f"executor_id:={EXECUTOR_ID}", *params)
     for p in params:
         argv += ["-p", p]
@@ -196,54 +188,6 @@ def _duration(m: JointTrajectory) -> float:
 # --- unit tests of the pure parts -----------------------------------------------------------------------
 
 
-def test_measured_derivatives_give_back_the_simulated_states():
-    task = make_task("viapoint", PARAMS_2DOF)
-    traj = task.simulate(np.broadcast_to(task.initial_theta(), (task.dmp_config.n_steps, 2, 10)))
-    held = np.vstack([traj.y, traj.y[-1:]])  # the robot holds the last point
-    y, yd, ydd = measured_derivatives(held, task.dmp_config.dt, np.zeros(2))
-    np.testing.assert_allclose(y, traj.y)
-    np.testing.assert_allclose(yd, traj.yd, atol=1e-9)
-    np.testing.assert_allclose(ydd[:-1], traj.ydd[:-1], atol=1e-7)
-
-
-def test_limit_check_names_joint_time_and_limit():
-    task = make_task("viapoint", PARAMS_2DOF)
-    fine, k = integrate_at_rate(task.dmp(), np.broadcast_to(task.initial_theta(), (51, 2, 10)), task.start,
-                                task.goal, 100.0)
-    assert k == 1
-    names = ["a", "b"]
-    lo, hi, vmax = np.full(2, -1.0), np.full(2, 2.0), np.full(2, 8.0)
-    assert check_limits(fine.t, fine.y, fine.yd, names, lo, hi, vmax) == []
-    found = check_limits(fine.t, fine.y, fine.yd, names, np.full(2, -1.0), np.array([2.0, 1.0]),
-                         np.array([8.0, 3.0]))
-    kinds = {(v.kind, v.joint) for v in found}
-    assert kinds == {("position", "b"), ("velocity", "b")}, found
-    text = "; ".join(map(str, found))
-    assert "joint 'b' position" in text and "above its limit 1.0000 rad" in text and "rad/s" in text
-
-
-def test_control_rate_substeps_and_resampling():
-    task = make_task("viapoint", PARAMS_2DOF)
-    params = np.broadcast_to(task.initial_theta(), (51, 2, 10))
-    coarse = task.simulate(params)
-    fine, k = integrate_at_rate(task.dmp(), params, task.start, task.goal, 500.0)
-    assert k == 5 and len(fine.t) == 5 * 50 + 1
-    np.testing.assert_allclose(fine.t[::k], coarse.t, atol=1e-12)
-    assert np.max(np.abs(fine.y[::k] - coarse.y)) < 0.02  # a finer Euler step, same movement
-    # Hermite resampling is exact on a cubic.
-    t = np.linspace(0, 1, 11)
-    p = (t**3 - t)[:, None]
-    v = (3 * t**2 - 1)[:, None]
-    q = np.linspace(0, 1, 37)
-    got, got_v = resample(t, p, v, q)
-    np.testing.assert_allclose(got[:, 0], q**3 - q, atol=1e-12)
-    np.testing.assert_allclose(got_v[:, 0], 3 * q**2 - 1, atol=1e-12)
-    with pytest.raises(ValueError, match="joint states cover"):
-        resample(t, p, v, np.array([0.5, 1.5]))
-    _, yr, ydr = return_profile(np.array([1.0, 0.0]), np.zeros(2), np.array([0.5, 0.5]), 0.2, 100.0)
-    assert np.max(np.abs(ydr)) <= 0.5 + 1e-9 and np.allclose(yr[-1], 0) and np.allclose(ydr[[0, -1]], 0)
-
-
 def test_fake_robot_samples_like_a_joint_trajectory_controller():
     from pi2_ros.fake_robot import Segmented
 
@@ -261,12 +205,12 @@ def test_fake_robot_samples_like_a_joint_trajectory_controller():
 
 
 def test_help_and_bad_parameters(tmp_path):
-    for module in ("pi2_ros.hardware_executor", "pi2_ros.fake_robot"):
+    for module in (HW, "pi2_ros.fake_robot"):
         out = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True, text=True,
                              timeout=60)
         assert out.returncode == 0, out.stderr
         assert "joint_names" in out.stdout and "trajectory_topic" in out.stdout
-    out = subprocess.run([sys.executable, "-m", "pi2_ros.hardware_executor", "--help"], capture_output=True,
+    out = subprocess.run([sys.executable, "-m", HW, "--help"], capture_output=True,
                          text=True, timeout=60).stdout
     for name in ("velocity_max", "joint_state_timeout", "confirm_each_rollout", "abort_topic",
                  "return_velocity", "start_tolerance"):
@@ -276,7 +220,7 @@ def test_help_and_bad_parameters(tmp_path):
     if wrapper.exists():
         out = subprocess.run([str(wrapper), "--help"], capture_output=True, text=True, timeout=60)
         assert out.returncode == 0 and "abort_topic" in out.stdout, out.stderr
-    bad = subprocess.run([sys.executable, "-m", "pi2_ros.hardware_executor", "--ros-args", "--params-file",
+    bad = subprocess.run([sys.executable, "-m", HW, "--ros-args", "--params-file",
                           str(CONFIG), "-p", "velocity_max:=[1.0]"], capture_output=True, text=True,
                          timeout=60, env={**os.environ, **ENV})
     assert bad.returncode == 2, bad.stderr
@@ -288,7 +232,7 @@ def test_help_and_bad_parameters(tmp_path):
 
 def test_rollouts_end_to_end_with_return_to_start_limits_and_malformed(tmp_path, operator):
     robot = _node_process("fake_robot", "pi2_ros.fake_robot", tmp_path)
-    executor = _node_process("hardware_executor", "pi2_ros.hardware_executor", tmp_path,
+    executor = _node_process("hardware_executor", HW, tmp_path,
                              "return_velocity:=4.0", "return_min_duration:=0.3")
     try:
         operator.watched.append(executor)
@@ -375,7 +319,7 @@ def _assert_close_to_simulation(r: RolloutResult, sim) -> None:
 
 def test_abort_stops_motion_and_refuses_until_rearmed(tmp_path, operator):
     robot = _node_process("fake_robot", "pi2_ros.fake_robot", tmp_path)
-    executor = _node_process("hardware_executor", "pi2_ros.hardware_executor", tmp_path,
+    executor = _node_process("hardware_executor", HW, tmp_path,
                              "return_velocity:=4.0", "return_min_duration:=0.3")
     try:
         operator.watched.append(executor)
@@ -446,7 +390,7 @@ def test_abort_stops_motion_and_refuses_until_rearmed(tmp_path, operator):
 
 def test_stopping_the_executor_mid_rollout_holds_the_robot(tmp_path, operator):
     robot = _node_process("fake_robot", "pi2_ros.fake_robot", tmp_path)
-    executor = _node_process("hardware_executor", "pi2_ros.hardware_executor", tmp_path)
+    executor = _node_process("hardware_executor", HW, tmp_path)
     try:
         operator.watched.append(executor)
         operator.wait_for_executor(executor, robot)
@@ -465,7 +409,7 @@ def test_stopping_the_executor_mid_rollout_holds_the_robot(tmp_path, operator):
 
 def test_confirmation_timeout_refuses_and_confirmation_runs(tmp_path, operator):
     robot = _node_process("fake_robot", "pi2_ros.fake_robot", tmp_path)
-    executor = _node_process("hardware_executor", "pi2_ros.hardware_executor", tmp_path,
+    executor = _node_process("hardware_executor", HW, tmp_path,
                              "confirm_each_rollout:=true", "confirm_timeout:=3.0")
     try:
         operator.watched.append(executor)
@@ -490,7 +434,7 @@ def test_confirmation_timeout_refuses_and_confirmation_runs(tmp_path, operator):
 
 
 def test_missing_stale_and_incomplete_joint_states_are_refused(tmp_path, operator):
-    executor = _node_process("hardware_executor", "pi2_ros.hardware_executor", tmp_path,
+    executor = _node_process("hardware_executor", HW, tmp_path,
                              "joint_state_timeout:=0.3")
     try:
         operator.watched.append(executor)
@@ -542,7 +486,7 @@ def test_cost_is_measured_and_tracking_error_stops(tmp_path, operator):
     for the tracking tolerance stops the roll-out (hold, FAILED)."""
     lag = 0.03
     robot = _node_process("fake_robot", "pi2_ros.fake_robot", tmp_path, f"lag:={lag}")
-    executor = _node_process("hardware_executor", "pi2_ros.hardware_executor", tmp_path,
+    executor = _node_process("hardware_executor", HW, tmp_path,
                              "tracking_tolerance:=0.1", "return_velocity:=2.0", "return_min_duration:=0.3")
     try:
         operator.watched.append(executor)

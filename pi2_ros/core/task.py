@@ -4,6 +4,8 @@ A :class:`Task` (Gymnasium-like, but episodic) knows its DMP configuration, star
 theta from its demonstration, the control-cost weights R and how to score the states of a roll-out.  Tasks
 that can run in-process also implement :meth:`Task.simulate`; tasks whose roll-outs run elsewhere (a ROS
 executor node, a robot) may leave it unimplemented and are executed by an :class:`Executor` that knows how.
+Tasks that can be scored from what a robot measures implement :meth:`Task.cost_from_joint_states`: the
+hardware executor runs only those.
 
 Cost convention (Table I): the immediate cost is r_t = q_t + 0.5 theta_t^T R theta_t.  A task reports only the
 state part -- ``state_costs`` (q_t per sample, N values) and ``terminal_cost`` (phi_N); the learner adds the
@@ -30,6 +32,7 @@ __all__ = [
     "RolloutResult",
     "Task",
     "run_rollout",
+    "scores_joint_states",
 ]
 
 
@@ -133,6 +136,22 @@ class Task(ABC):
         """
         raise NotImplementedError(f"{type(self).__name__} cannot execute roll-outs in process")
 
+    def cost_from_joint_states(self, parameters: np.ndarray, times: np.ndarray, positions: np.ndarray,
+                               velocities: np.ndarray | None) -> CostTerms:
+        """State costs of a roll-out a robot executed, from its measured joint states.
+
+        Args:
+            parameters: (N, n_dofs, n_bases) the executed parameters theta + eps_t (what was commanded).
+            times: (M,) increasing [s] since the roll-out's start (t_0 of the DMP grid); they cover at least
+                [0, N dt], one step past the last sample, so that the last step's velocity is measured.
+            positions: (M, n_dofs) measured joint positions [rad], DOF i = the DMP's DOF i.
+            velocities: (M, n_dofs) measured joint velocities [rad/s], or None if the robot reports none.
+
+        Tasks whose cost needs more than joint states (a body's pose, contacts) leave this unimplemented
+        (:func:`scores_joint_states` is then False) and cannot run on the hardware executor.
+        """
+        raise NotImplementedError(f"{type(self).__name__} cannot be scored from measured joint states")
+
     def trajectory(self, states: Any) -> np.ndarray | None:
         """Optional (N, n_dofs) joint trajectory extracted from ``states`` for recording."""
         return None
@@ -176,6 +195,12 @@ def run_rollout(task: Task, request: RolloutRequest, keep_trajectory: bool = Fal
         measurements={k: float(v) for k, v in terms.measurements.items()},
         trajectory=traj,
     )
+
+
+def scores_joint_states(task: Task | type[Task]) -> bool:
+    """Whether ``task`` (an instance or a class) implements :meth:`Task.cost_from_joint_states`."""
+    cls = task if isinstance(task, type) else type(task)
+    return cls.cost_from_joint_states is not Task.cost_from_joint_states
 
 
 @runtime_checkable
