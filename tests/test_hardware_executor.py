@@ -64,7 +64,9 @@ RUN_ID = EXECUTOR_ID
 def _node_process(name: str, module: str, tmp_path: Path, *params: str) -> NodeProcess:
     argv = [sys.executable, "-m", module, "--ros-args", "--params-file", str(CONFIG)]
     if module == HW:
-        params = (f"executor_id:={EXECUTOR_ID}", *params)
+        # On a test machine whose cores are shared by several suites, a node can be starved of the CPU for
+        # longer than the shipped 0.5 s; joint-state freshness itself is tested with its own timeouts.
+        params = (f"executor_id:={EXECUTOR_ID}", "joint_state_timeout:=2.0", *params)
     for p in params:
         argv += ["-p", p]
     return NodeProcess(name, argv, log_path=tmp_path / f"{name}.log", env=ENV)

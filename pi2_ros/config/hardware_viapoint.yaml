@@ -1,7 +1,7 @@
 # Example parameters for `ros2 run pi2_ros hardware_executor --ros-args --params-file hardware_viapoint.yaml`:
 # the 2-DOF via-point arm (task "viapoint", task_params {"n_dofs": 2}) on a robot behind a ros2_control
 # JointTrajectoryController named joint_trajectory_controller. The same file configures the test robot
-# (`python -m pi2_ros.fake_robot --ros-args --params-file ...`). See docs/hardware.md for every parameter.
+# (`ros2 run pi2_ros fake_robot --ros-args --params-file ...`). See docs/hardware.md for every parameter.
 #
 # The via-point roll-out moves joint2 by pi/2 in 0.5 s (peak about 5.7 rad/s, joint1 about 2.8 rad/s), so
 # the velocity limits below are those of this toy task. On a real arm, set YOUR robot's limits here and

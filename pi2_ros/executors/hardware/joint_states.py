@@ -9,6 +9,7 @@ and answers the questions a roll-out asks: is the robot observable right now (:m
 
 from __future__ import annotations
 
+import math
 import threading
 from collections import deque
 from collections.abc import Sequence
@@ -37,25 +38,34 @@ class JointStateBuffer:
         self._samples: deque[Sample] = deque(maxlen=capacity)
         self._last_receipt: float | None = None  # monotonic time of the latest message, usable or not
         self._last_missing: list[str] = []       # what the latest message lacked
+        self._orders: dict[tuple[str, ...], tuple[int, ...] | None] = {}  # message names -> our order
 
     def add(self, names: Sequence[str], positions: Sequence[float], velocities: Sequence[float],
             stamp: float, receipt: float, now: float) -> None:
         """Take one JointState: ``stamp`` its header stamp [s] (<= 0: taken as ``now``, the executor's
         clock), ``receipt`` the monotonic time it arrived."""
-        names = list(names)
-        missing = [j for j in self.joints if j not in names]
+        # Called at the robot's rate (hundreds of Hz) on the node's only callback thread: per-element
+        # Python on a handful of joints costs a third of numpy's array round trips here.
+        key = tuple(names)
+        order = self._orders.get(key)
+        if order is None:
+            missing = [j for j in self.joints if j not in key]
+            order = None if missing else tuple(key.index(j) for j in self.joints)
+            if len(self._orders) < 64:
+                self._orders[key] = order
+        missing = [] if order is not None else [j for j in self.joints if j not in key]
         if stamp <= 0:
             stamp = now
         entry = None
-        if not missing and len(positions) == len(names):
-            order = [names.index(j) for j in self.joints]
-            pos = np.asarray(positions, float)[order]
-            vel = np.asarray(velocities, float)[order] if len(velocities) == len(names) else None
-            if np.all(np.isfinite(pos)):
-                entry = (stamp, pos, vel if vel is not None and np.all(np.isfinite(vel)) else None)
+        if order is not None and len(positions) == len(key):
+            pos = [positions[k] for k in order]
+            vel = [velocities[k] for k in order] if len(velocities) == len(key) else None
+            if all(math.isfinite(v) for v in pos):
+                finite_v = vel is not None and all(math.isfinite(v) for v in vel)
+                entry = (stamp, np.array(pos), np.array(vel) if finite_v else None)
             else:
                 missing = ["(non-finite positions)"]
-        elif not missing:
+        elif order is not None:
             missing = ["(position array shorter than name array)"]
         with self._lock:
             self._last_receipt = receipt
