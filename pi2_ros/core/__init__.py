@@ -26,8 +26,17 @@ from pi2_ros.core.exploration import (
     make_schedule,
 )
 from pi2_ros.core.learner import Callback, Learner, LearnerConfig, LearnerState, UpdateInfo
+from pi2_ros.core.measured import measured_derivatives, resample
 from pi2_ros.core.pi2 import PI2Result, Projection, pi2_update, projection_coefficients
-from pi2_ros.core.task import CostTerms, Executor, RolloutRequest, RolloutResult, Task, run_rollout
+from pi2_ros.core.task import (
+    CostTerms,
+    Executor,
+    RolloutRequest,
+    RolloutResult,
+    Task,
+    run_rollout,
+    scores_joint_states,
+)
 from pi2_ros.core.updaters import (
     UPDATERS,
     RolloutBatch,
@@ -68,10 +77,13 @@ __all__ = [
     "make_exploration",
     "make_schedule",
     "make_updater",
+    "measured_derivatives",
     "min_jerk",
     "pi2_update",
     "projection_coefficients",
     "register_updater",
+    "resample",
     "run_rollout",
+    "scores_joint_states",
     "submit",
 ]
