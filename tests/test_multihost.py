@@ -197,3 +197,24 @@ def test_training_across_hosts_without_multicast_through_the_discovery_server(ne
     params = learner_parameters(parser.parse_args(argv))
     curve, _ = in_process_curve(**{**params, "bag": ""})
     assert [u.noiseless_cost for u in bag_updates(bag)] == curve[1:]
+
+
+def test_a_farm_of_executor_hosts_serves_concurrent_runs_each_as_alone():
+    """Three runs at once (learners on the learner host) over two executor hosts: every run's curve is
+    the one it has alone, in-process, and both hosts served every run."""
+    import argparse
+
+    from pi2_ros.bench import viapoint
+    from pi2_ros.bench.farm import Farm
+
+    parser = argparse.ArgumentParser()
+    viapoint.add_arguments(parser)
+    jobs = viapoint.make_jobs(parser.parse_args(["--dofs", "2", "--seeds", "3", "--updates", "10"]), ["pi2"])
+    with Farm("viapoint", 2, hosts=True) as farm:
+        outs = farm.run("pi2_ros.bench.viapoint:run_one", [[job] for job in jobs],
+                        [job["config"]["task_params"] for job in jobs])
+        ids = farm.executor_ids
+    alone = [viapoint.run_one(job) for job in jobs]
+    assert [o["curve"] for o in outs] == [a["curve"] for a in alone]
+    for o in outs:
+        assert set(o["farm"]["served"]) == set(ids), o["farm"]

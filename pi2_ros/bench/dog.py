@@ -50,6 +50,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--algo", default="pi2", help="updater name from the core's registry")
     g.add_argument("--seed", type=int, default=0, help="first run's seed")
     g.add_argument("--quiet", action="store_true", help="no per-run lines")
+    from pi2_ros.bench import farm
+
+    farm.add_arguments(g)
     lr = parser.add_argument_group("learning (defaults: docs/dog.md)")
     lr.add_argument("--rollouts", type=int, default=10, help="roll-outs of the first update")
     lr.add_argument("--reuse", type=int, default=5, help="best roll-outs kept per update")
@@ -162,6 +165,11 @@ def run_one(args: argparse.Namespace, seed: int, executor: Any, task: Any) -> di
         "theta_final": learner.theta.tolist(),
         "wall_s": wall,
     }
+
+
+def run_one_of(options: dict[str, Any], seed: int, executor: Any, task: Any) -> dict[str, Any]:
+    """:func:`run_one` with the options as a JSON object (a run of ``--ros-executors``: bench/farm.py)."""
+    return run_one(argparse.Namespace(**options), seed, executor, task)
 
 
 def realtime_factor(n: int = 10) -> dict[str, float]:
@@ -287,6 +295,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the benchmark; print and (with --json) write the summary."""
     from functools import partial
 
+    from pi2_ros.bench.farm import from_arguments
     from pi2_ros.core.executors import PoolExecutor, SerialExecutor
     from pi2_sim.dog import DogTask
 
@@ -294,6 +303,16 @@ def run(args: argparse.Namespace) -> int:
         print("need --runs >= 1, --trials >= --rollouts and --reuse < --rollouts", file=sys.stderr)
         return 2
     rt = realtime_factor()
+    seeds = [args.seed + i for i in range(args.runs)]
+    farm = from_arguments(args, "dog")
+    if farm is not None:  # every run at once, each a learner of its own, over shared ROS executors
+        with farm:
+            options = json.loads(json.dumps(vars(args), default=str))
+            results = farm.run("pi2_ros.bench.dog:run_one_of", [[options, s] for s in seeds],
+                               [{}] * len(seeds))
+        for r in results:
+            _print_run(args, r)
+        return _report(results, args, rt)
     task = DogTask()  # the learner's copy: DMP, basis, R (roll-outs run in the executor's scenes)
     if args.workers > 1:
         executor = PoolExecutor(partial(DogTask), n_workers=args.workers)
@@ -301,20 +320,27 @@ def run(args: argparse.Namespace) -> int:
         executor = SerialExecutor(task)
     results = []
     try:
-        for i in range(args.runs):
-            r = run_one(args, args.seed + i, executor, task)
-            results.append(r)
-            if not args.quiet:
-                print(
-                    f"run {r['seed']}: cost {r['initial_cost']:.0f} -> {r['final_cost']:.0f}"
-                    f" (best {r['best_cost']:.0f} at {r['best_trials']} trials),"
-                    f" gain {r['jump_gain_m']:+.3f} m,"
-                    f" across {r['across']}, 80% of best after {r['trials_to_80pct_of_best']} trials,"
-                    f" {r['wall_s']:.1f} s",
-                    flush=True,
-                )
+        for seed in seeds:
+            results.append(run_one(args, seed, executor, task))
+            _print_run(args, results[-1])
     finally:
         executor.close()
+    return _report(results, args, rt)
+
+
+def _print_run(args: argparse.Namespace, r: dict[str, Any]) -> None:
+    if not args.quiet:
+        print(
+            f"run {r['seed']}: cost {r['initial_cost']:.0f} -> {r['final_cost']:.0f}"
+            f" (best {r['best_cost']:.0f} at {r['best_trials']} trials),"
+            f" gain {r['jump_gain_m']:+.3f} m,"
+            f" across {r['across']}, 80% of best after {r['trials_to_80pct_of_best']} trials,"
+            f" {r['wall_s']:.1f} s",
+            flush=True,
+        )
+
+
+def _report(results: list[dict[str, Any]], args: argparse.Namespace, rt: dict[str, float]) -> int:
     summary = _summary(results, args, rt)
     if args.out is not None:
         summary["figure"] = str(_plot(summary, Path(args.out)))

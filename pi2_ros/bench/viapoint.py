@@ -79,6 +79,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--json", type=Path, default=None, help="write results here")
     g.add_argument("--out", type=Path, default=None, help="directory for the PNG figures")
     g.add_argument("--workers", type=int, default=1, help="processes over runs (results do not depend on it)")
+    from pi2_ros.bench import farm
+
+    farm.add_arguments(g)
     g.add_argument("--quiet", action="store_true", help="only the table")
     lr = parser.add_argument_group("learning (defaults: docs/core.md, docs/updaters.md)")
     lr.add_argument("--rollouts", type=int, default=10, help="K of the first update")
@@ -257,22 +260,23 @@ def make_jobs(args: argparse.Namespace, algos: list[str]) -> list[dict[str, Any]
     return jobs
 
 
-def run_one(job: dict[str, Any]) -> dict[str, Any]:
-    """One learning run (picklable job dict -> result dict): curve, roll-outs, timing, final cost terms."""
+def run_one(job: dict[str, Any], executor: Any = None, task: Any = None) -> dict[str, Any]:
+    """One learning run (picklable job dict -> result dict): curve, roll-outs, timing, final cost terms.
+    Roll-outs run on ``executor`` (default: in-process, serially); ``task``: the job's task, if built."""
     from pi2_ros.core.executors import SerialExecutor
     from pi2_ros.core.learner import Callback
     from pi2_ros.run_config import RunConfig, build_learner
     from pi2_sim.tasks import make_task
 
     cfg = RunConfig.from_dict(job["config"])
-    task = make_task(cfg.task, cfg.task_params)
+    task = task or make_task(cfg.task, cfg.task_params)
     times: list[float] = []
 
     class Timer(Callback):
         def on_update(self, learner: Any, info: Any) -> None:
             times.append(info.update_time_s)
 
-    learner = build_learner(cfg, task, SerialExecutor(task), callbacks=[Timer()])
+    learner = build_learner(cfg, task, executor or SerialExecutor(task), callbacks=[Timer()])
     curve = learner.learn()
     n = task.dmp_config.n_steps
     traj0 = task.simulate(np.broadcast_to(task.initial_theta(), (n, *learner.theta.shape)))
@@ -389,7 +393,15 @@ def run(args: argparse.Namespace) -> int:
         return 2
 
     t0 = time.perf_counter()
-    outs = run_jobs(jobs, args.workers, args.quiet)
+    from pi2_ros.bench.farm import from_arguments
+
+    farm = from_arguments(args, "viapoint")
+    if farm is not None:  # every run at once, each a learner of its own, over shared ROS executors
+        with farm:
+            outs = farm.run("pi2_ros.bench.viapoint:run_one", [[job] for job in jobs],
+                            [job["config"]["task_params"] for job in jobs])
+    else:
+        outs = run_jobs(jobs, args.workers, args.quiet)
     wall = time.perf_counter() - t0
     results = summarise(jobs, outs)
 
