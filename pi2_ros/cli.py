@@ -24,6 +24,8 @@ COMMANDS: list[tuple[tuple[str, ...], str, str]] = [
         "pi2_ros.bench.transport",
         "ROS cost per roll-out against in-process and the floor",
     ),
+    (("bench", "hosts"), "pi2_ros.bench.hosts",
+     "training across emulated hosts: roll-outs/s against hosts and runs, Amdahl, slow links"),
     (("bench", "pi2-update"), "pi2_ros.bench.pi2_update", "time one PI2 update on one core"),
     (("bench", "recording"), "pi2_ros.bench.recording", "recording overhead: train with and without a bag"),
     (("bag", "info"), "pi2_ros.recording.info", "a recorded run: topics, counts, duration, config, cost"),

@@ -191,8 +191,10 @@ def parallel_ceiling(case: tuple[str, dict], repeats: int = 4) -> dict[str, Any]
     return {"single_s": single, "parallel_s": parallel, "ratio": paired_ratio(single, parallel)}
 
 
-def floor(case: tuple[str, dict], round_trips: int, k: int = 5) -> dict[str, float]:
-    """Bare round trips of this case's request/result sizes between two processes."""
+def floor(case: tuple[str, dict], round_trips: int, k: int = 5, far_side: Sequence[str] = ()
+          ) -> dict[str, float]:
+    """Bare round trips of this case's request/result sizes between two processes (``far_side``: a prefix
+    of the echo's command line, e.g. ``ip netns exec HOST``, to put it on another host)."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.serialization import serialize_message
@@ -205,6 +207,7 @@ def floor(case: tuple[str, dict], round_trips: int, k: int = 5) -> dict[str, flo
     echo = NodeProcess(
         "echo",
         [
+            *far_side,
             sys.executable,
             "-c",
             "import sys; from pi2_ros.bench.transport import echo_main; echo_main()",
