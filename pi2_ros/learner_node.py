@@ -246,7 +246,12 @@ class LearnerNode(Node):
 
     def close(self) -> None:
         if self.recorder is not None:
-            self.recorder.close()
+            from pi2_ros.recording.recorder import RecordingStopped
+
+            try:
+                self.recorder.close()
+            except RecordingStopped as exc:  # the disk filled at the very end
+                self.get_logger().error(f"training stopped: {exc}")
             self.recorder = None
         self.pool.close()
 
@@ -258,14 +263,19 @@ class LearnerNode(Node):
             algorithm=cfg.algorithm, seed=cfg.seed, config_yaml=cfg.to_yaml(), versions_yaml=versions_yaml(),
             stamp=self.get_clock().now().to_msg(),
         )
-        if self.params["bag"]:
-            from pi2_ros.recording.recorder import BagRecorder
+        from pi2_ros.recording.recorder import BagRecorder, RecordingStopped
+        from pi2_ros.recording.resume import ResumeMismatch
 
+        if self.params["bag"]:
             self.recorder = BagRecorder(Path(self.params["bag"]))
             if self.resume is not None:
                 self.recorder.custom_data.update(self.resume.custom_data())
-            self.recorder.record(RUN_INFO, info)
-            self.recorder.end_trial()
+            try:
+                self.recorder.record(RUN_INFO, info)
+                self.recorder.end_trial()
+            except RecordingStopped as exc:
+                log.error(f"training stopped: {exc}")
+                return 1
             log.info(f"recording to {self.params['bag']}")
         self.run_info_pub.publish(info)
         if self.resume is not None:
@@ -284,6 +294,12 @@ class LearnerNode(Node):
         except ExecutorGone as exc:
             self.pool.run_deferred()  # the last finished update is published and recorded all the same
             log.error(f"training failed: {exc}")
+            return 1
+        except RecordingStopped as exc:  # a full disk: the bag ends at the last complete trial
+            log.error(f"training stopped: {exc}")
+            return 1
+        except ResumeMismatch as exc:  # the bag resumed from is not this code's run, or was tampered with
+            log.error(f"resuming failed: {exc}")
             return 1
         wall = time.monotonic() - t0
         log.info(

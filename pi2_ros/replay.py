@@ -44,9 +44,11 @@ def rerun(path: str, out: Any = None, quiet: bool = False) -> tuple[int, int]:
 
     import numpy as np
 
-    from pi2_ros.contract import request_from_msg
+    from pi2_ros.contract import ContractError, request_from_msg
     from pi2_ros.core.task import run_rollout
-    from pi2_ros.recording.run import load_run
+    from pi2_ros.recording.reader import BagError
+    from pi2_ros.recording.run import check_config, load_run
+    from pi2_ros.run_config import RunConfig
     from pi2_sim.tasks import make_task
 
     run = load_run(path, topics=("/pi2/rollout_requests", "/pi2/rollout_results"))
@@ -56,10 +58,15 @@ def rerun(path: str, out: Any = None, quiet: bool = False) -> tuple[int, int]:
     info = run.run_info
     print(f"rerunning {len(accepted)} roll-outs of run {info.run_id} ({info.task}) in process", file=out)
     for (update, index), (req_msg, res_msg) in accepted.items():
-        request, context = request_from_msg(req_msg)
-        key = (context.task, json.dumps(context.task_params, sort_keys=True))
-        if key not in tasks:
-            tasks[key] = make_task(context.task, context.task_params)
+        try:  # a recorded request is checked as an executor checks it, its task as the run's configuration
+            request, context = request_from_msg(req_msg)
+            key = (context.task, json.dumps(context.task_params, sort_keys=True))
+            if key not in tasks:
+                check_config(RunConfig(task=context.task, task_params=context.task_params))
+                tasks[key] = make_task(context.task, context.task_params)
+        except (ContractError, ValueError) as exc:
+            raise BagError(f"{run.path}: the recorded request of update {update}, roll-out {index} cannot be "
+                           f"rerun: {exc}") from exc
         result = run_rollout(tasks[key], request)
         recorded_q = np.asarray(res_msg.state_costs, dtype=float)
         recorded_phi = float(res_msg.terminal_cost)
@@ -112,10 +119,12 @@ def play(args: argparse.Namespace) -> int:
     from rclpy.qos import ReliabilityPolicy
 
     from pi2_ros.recording.reader import open_bag
+    from pi2_ros.recording.run import load_run
 
     if args.rate <= 0:
         print("pi2 replay: --rate must be > 0", file=sys.stderr)
         return 2
+    load_run(args.path, topics=())  # the bag and its run are valid: nothing damaged is played
     bag = open_bag(args.path)
     topics = list(bag.topics) if not args.topics else args.topics
     unknown = [t for t in topics if t not in bag.topics]

@@ -233,11 +233,18 @@ def run(args: argparse.Namespace) -> int:
     except BagError as exc:
         print(f"pi2 report: {exc}", file=sys.stderr)
         return 1
+    tasks, rows = [], []
+    for r in runs:  # a configuration load_run checked; what the bag's numbers do to the task is named too
+        try:
+            tasks.append(make_task(r.config.task, r.config.task_params))
+            rows.append(summary_row(r, tasks[-1]))
+        except (ValueError, TypeError, KeyError, IndexError, ArithmeticError, MemoryError) as exc:
+            print(f"pi2 report: {r.path}: its recorded run cannot be reported: {type(exc).__name__}: "
+                  f"{' '.join(str(exc).split())}", file=sys.stderr)
+            return 1
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     notes: list[str] = []
-    tasks = [make_task(r.config.task, r.config.task_params) for r in runs]
-    rows = [summary_row(r, t) for r, t in zip(runs, tasks, strict=True)]
     written = [plot_learning_curves(runs, [r["initial_cost"] for r in rows], out / "learning_curve.png")]
     if not args.no_movement:
         for r, task in zip(runs, tasks, strict=True):

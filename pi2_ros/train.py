@@ -114,16 +114,27 @@ def run(args: argparse.Namespace) -> int:
     if args.executors < 0:
         raise SystemExit("pi2 train: --executors must be >= 0")
     if args.resume is not None:  # the recorded run decides task and configuration (recording/resume.py)
-        from pi2_ros.recording.reader import BagError, open_bag
+        from pi2_ros.recording.reader import BagError
         from pi2_ros.recording.resume import default_bag
+        from pi2_ros.recording.run import load_run
 
-        try:
-            with open_bag(args.resume) as bag:
-                args.task = bag.run_info.task
+        try:  # checks the bag and its configuration before anything starts
+            args.task = load_run(args.resume, topics=()).run_info.task
         except BagError as exc:
             raise SystemExit(f"pi2 train: --resume: {exc}") from exc
+        if args.task not in EXECUTORS:  # a name from the bag picks a known task, never a file
+            raise SystemExit(f"pi2 train: --resume: {args.resume}: the recorded task {args.task!r} is not "
+                             f"one of {', '.join(sorted(EXECUTORS))}")
         args.bag = args.bag or default_bag(args.resume)
         print(f"pi2 train: resuming {args.resume}, recording to {args.bag}", flush=True)
+    if args.bag is not None:  # before anything starts: a bag that cannot be written fails now, in one line
+        from pi2_ros.parameters import ParameterError
+        from pi2_ros.recording.recorder import check_bag_path
+
+        try:
+            check_bag_path(args.bag)
+        except ParameterError as exc:
+            raise SystemExit(f"pi2 train: --bag: {exc}") from exc
     params = learner_parameters(args)
     if args.resume is not None:
         params["resume_from"] = str(args.resume)

@@ -3,17 +3,23 @@
 :func:`open_bag` accepts the bag folder (or the ``.mcap`` inside it) and raises :class:`BagError` -- text
 naming the file and what is wrong, never a traceback from a parser -- when the bag is missing, unfinished
 (its writer was killed: no ``metadata.yaml``; ``pi2 bag recover`` repairs it), truncated or damaged, not
-MCAP, empty, not a pi2 training bag (no ``/pi2/run_info``) or of another contract version. Reading uses
-rosbags' rosbag2 reader; messages are deserialized by rclpy (``deserialize_message``) into pi2_msgs objects.
+MCAP, empty, not a pi2 training bag (no ``/pi2/run_info``) or of another contract version. Nothing read
+from a bag is trusted: ``metadata.yaml`` must be UTF-8 rosbag2 metadata whose files are plain names inside
+the folder and whose topics and counts agree with the MCAP file's summary; the MCAP file's checksums are
+verified (:mod:`pi2_ros.recording.integrity`: data section and summary when the bag is opened, each chunk's
+as it is read). The metadata is read with rosbags' rosbag2 reader, messages with the ``mcap`` reader, and
+deserialized by rclpy (``deserialize_message``) into pi2_msgs objects.
 """
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from pi2_ros.recording.integrity import IntegrityError, verify
 from pi2_ros.recording.types import message_class
 
 __all__ = ["Bag", "BagError", "BagMessage", "open_bag"]
@@ -21,8 +27,15 @@ __all__ = ["Bag", "BagError", "BagMessage", "open_bag"]
 RUN_INFO_TOPIC = "/pi2/run_info"
 
 
+#: What a task name in a bag may look like (it names a registered task, never a file).
+TASK_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_.-]{0,63}")
+
+
 class BagError(ValueError):
-    """A bag that cannot be read as a pi2 training bag; the text names the file and the problem."""
+    """A bag that cannot be read as a pi2 training bag; the text (one line) names the file and the problem."""
+
+    def __init__(self, text: str) -> None:
+        super().__init__(" ".join(str(text).split()))
 
 
 @dataclass(frozen=True)
@@ -37,18 +50,24 @@ class TopicSummary:
 
 @dataclass
 class BagMessage:
-    """One recorded message: topic, type, receive time [ns], CDR bytes; ``message`` deserializes it."""
+    """One recorded message: topic, type, receive time [ns], CDR bytes, the file it is in; ``message``
+    deserializes it (BagError if it cannot be)."""
 
     topic: str
     msgtype: str
     timestamp: int
     data: bytes
+    source: Path = field(default_factory=Path)
 
     @property
     def message(self) -> Any:
         from rclpy.serialization import deserialize_message
 
-        return deserialize_message(self.data, message_class(self.msgtype))
+        try:
+            return deserialize_message(self.data, message_class(self.msgtype))
+        except Exception as exc:  # rclpy raises several kinds on bytes that are not the type
+            raise BagError(f"{self.source}: the {self.msgtype} message on {self.topic} at {self.timestamp} "
+                           f"ns cannot be deserialized: {type(exc).__name__}: {exc}") from exc
 
 
 def _mcap_files(folder: Path) -> list[Path]:
@@ -92,9 +111,10 @@ def resolve(path: Path) -> Path:
 class Bag:
     """An open, validated bag (use :func:`open_bag`). Close it, or use it as a context manager."""
 
-    def __init__(self, path: Path, reader: Any) -> None:
+    def __init__(self, path: Path, reader: Any, files: list[Path]) -> None:
         self.path = path
         self._reader = reader
+        self.files = files
         meta = reader.storage.metadata  # rosbags DirectoryReader metadata (start, end, count, custom)
         self.start_ns: int = int(meta.start_time) if meta.message_count else 0
         self.end_ns: int = int(meta.end_time) if meta.message_count else 0
@@ -114,17 +134,21 @@ class Bag:
 
     def raw(self, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
         """The messages in recorded order (of ``topics`` only, if given), undeserialized."""
-        wanted = None if topics is None else set(topics)
-        conns = [c for c in self._reader.connections if wanted is None or c.topic in wanted]
-        if not conns:
+        from mcap.reader import make_reader
+
+        wanted = list(self.topics) if topics is None else [t for t in topics if t in self.topics]
+        if not wanted:
             return
-        try:
-            for conn, stamp, data in self._reader.messages(connections=conns):
-                yield BagMessage(conn.topic, conn.msgtype, int(stamp), bytes(data))
-        except BagError:
-            raise
-        except Exception as exc:  # a damaged chunk met while reading
-            raise BagError(f"{self.path}: damaged data while reading messages: {exc}") from exc
+        for file in self.files:
+            with file.open("rb") as f:
+                try:
+                    for schema, channel, m in make_reader(f, validate_crcs=True).iter_messages(
+                            topics=wanted, log_time_order=True):
+                        yield BagMessage(channel.topic, schema.name if schema else "", int(m.log_time),
+                                         bytes(m.data), file)
+                except Exception as exc:  # a damaged chunk met while reading (CRC, framing, lengths)
+                    raise BagError(f"{file}: damaged data while reading messages: {type(exc).__name__}: "
+                                   f"{exc}") from exc
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[tuple[str, int, Any]]:
         """(topic, timestamp [ns], deserialized message) in recorded order."""
@@ -169,22 +193,25 @@ def open_bag(path: Path | str, require_run_info: bool = True) -> Bag:
             raise BagError(f"{folder}: a SQLite3 (.db3) bag; pi2 reads MCAP bags only "
                            f"(`ros2 bag convert` turns it into MCAP)")
         raise BagError(f"{folder}: not a rosbag2 bag (no metadata.yaml, no .mcap file)")
-    try:
-        import yaml
-
-        doc = yaml.safe_load(metadata.read_text()) or {}
-        info = doc["rosbag2_bagfile_information"]
-        storage = info.get("storage_identifier")
-        listed = [folder / p for p in info.get("relative_file_paths", [])]
-    except (OSError, KeyError, TypeError, AttributeError, yaml.YAMLError) as exc:
-        raise BagError(f"{metadata}: not a rosbag2 metadata file ({type(exc).__name__}: {exc})") from exc
+    info = read_metadata(metadata)
+    storage = info.get("storage_identifier")
     if storage != "mcap":
         raise BagError(f"{metadata}: storage {storage!r}; pi2 reads MCAP bags only "
                        f"(`ros2 bag convert` turns other storage into MCAP)")
+    listed = [folder / name for name in info.get("relative_file_paths", [])]
+    if not listed:
+        raise BagError(f"{metadata}: lists no MCAP file")
     for file in listed:
         if not file.exists():
             raise BagError(f"{file}: listed in {metadata} but missing")
         _check_mcap_file(file, folder)
+        try:
+            verify(file)
+        except IntegrityError as exc:
+            raise BagError(f"{file}: {exc}; `pi2 bag recover {folder} --out DIR` keeps every intact chunk"
+                           ) from exc
+        except OSError as exc:
+            raise BagError(f"{file}: cannot be read: {exc.strerror or exc}") from exc
     try:
         reader = Reader(folder)
         reader.open()
@@ -192,7 +219,7 @@ def open_bag(path: Path | str, require_run_info: bool = True) -> Bag:
         raise BagError(f"{folder}: cannot be read: {exc}") from exc
     except Exception as exc:  # mcap parsing errors of a damaged file
         raise BagError(f"{folder}: damaged MCAP data: {type(exc).__name__}: {exc}") from exc
-    bag = Bag(folder, reader)
+    bag = Bag(folder, reader, listed)
     try:
         if bag.message_count == 0:
             raise BagError(f"{folder}: the bag is empty (no messages recorded)")
@@ -201,12 +228,78 @@ def open_bag(path: Path | str, require_run_info: bool = True) -> Bag:
                 message_class(t.msgtype)
             except ValueError as exc:
                 raise BagError(f"{folder}: topic {t.name}: {exc}") from exc
+        _check_summary(bag, metadata)
         if require_run_info:
             check_run_info(bag)
     except BaseException:
         bag.close()
         raise
     return bag
+
+
+def read_metadata(metadata: Path) -> dict[str, Any]:
+    """The ``rosbag2_bagfile_information`` of ``metadata`` (a metadata.yaml), checked: UTF-8 YAML, a mapping,
+    and ``relative_file_paths`` plain file names in the bag's folder (nothing in a bag names another file).
+
+    Raises:
+        BagError: naming the file and what is wrong.
+    """
+    import yaml
+
+    try:
+        raw = metadata.read_bytes()
+    except OSError as exc:
+        raise BagError(f"{metadata}: cannot be read: {exc.strerror or exc}") from exc
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise BagError(f"{metadata}: not a rosbag2 metadata file: not UTF-8 text (byte {raw[exc.start]:#04x} "
+                       f"at offset {exc.start})") from exc
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise BagError(f"{metadata}: not a rosbag2 metadata file: not YAML ({type(exc).__name__}: {exc})"
+                       ) from exc
+    info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
+    if not isinstance(info, dict):
+        raise BagError(f"{metadata}: not a rosbag2 metadata file (no rosbag2_bagfile_information mapping)")
+    files = info.get("relative_file_paths", [])
+    if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
+        raise BagError(f"{metadata}: not a rosbag2 metadata file (relative_file_paths: not a list of names)")
+    for name in files:
+        if name != Path(name).name or name in ("", ".", ".."):
+            raise BagError(f"{metadata}: lists {name!r}, which is not a file in the bag's folder")
+    return info
+
+
+def _check_summary(bag: Bag, metadata: Path) -> None:
+    """metadata.yaml must say what the MCAP files' summaries (CRC-checked) say: the same topics, types and
+    message counts."""
+    from mcap.reader import make_reader
+
+    counts: dict[str, int] = {}
+    types: dict[str, str] = {}
+    for file in bag.files:
+        try:
+            with file.open("rb") as f:
+                summary = make_reader(f, validate_crcs=True).get_summary()
+        except Exception as exc:  # a damaged summary the CRC did not cover (a bag written without CRCs)
+            raise BagError(f"{file}: damaged summary: {type(exc).__name__}: {exc}") from exc
+        if summary is None or summary.statistics is None:
+            raise BagError(f"{file}: no summary statistics: `pi2 bag recover {bag.path} --out DIR` rebuilds")
+        for cid, n in summary.statistics.channel_message_counts.items():
+            channel = summary.channels.get(cid)
+            if channel is None or channel.schema_id not in summary.schemas:
+                raise BagError(f"{file}: damaged summary: statistics for an unknown channel {cid}")
+            counts[channel.topic] = counts.get(channel.topic, 0) + n
+            types[channel.topic] = summary.schemas[channel.schema_id].name
+    listed = {t.name: (t.msgtype, t.count) for t in bag.topics.values()}
+    found = {t: (types[t], counts[t]) for t in counts}
+    if listed != found:
+        wrong = sorted(t for t in set(listed) | set(found) if listed.get(t) != found.get(t))
+        raise BagError(f"{metadata}: disagrees with the MCAP file on {', '.join(wrong)}: metadata.yaml says "
+                       f"{', '.join(f'{listed.get(t)}' for t in wrong)}, the MCAP summary "
+                       f"{', '.join(f'{found.get(t)}' for t in wrong)}")
 
 
 def check_run_info(bag: Bag) -> Any:
@@ -231,5 +324,7 @@ def check_run_info(bag: Bag) -> Any:
             f"{bag.path}: recorded with contract version {info.contract_version}; this build reads "
             f"contract version {CONTRACT_VERSION} bags only"
         )
+    if not TASK_NAME.fullmatch(info.task):
+        raise BagError(f"{bag.path}: RunInfo names the task {info.task[:80]!r}, which is not a task name")
     bag.run_info = info
     return info

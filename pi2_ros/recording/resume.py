@@ -58,10 +58,13 @@ class ResumeExecutor:
         self.handover: tuple[int, int] | None = None  # first (update, roll-out) run live
 
     def _check(self, request: RolloutRequest, m: Any) -> None:
-        from pi2_ros.contract import request_from_msg
+        from pi2_ros.contract import ContractError, request_from_msg
 
-        recorded, _ = request_from_msg(m)
         where = f"roll-out (update {request.update}, index {request.index})"
+        try:
+            recorded, _ = request_from_msg(m)
+        except ContractError as exc:
+            raise ResumeMismatch(f"{where}: the recorded request is refused by the contract: {exc}") from exc
         for name in ("theta", "eps"):
             a, b = np.asarray(getattr(request, name), float), np.asarray(getattr(recorded, name), float)
             if a.shape != b.shape or not np.array_equal(a, b):

@@ -3,12 +3,15 @@
 :func:`load_run` reads a validated bag (:func:`~pi2_ros.recording.reader.open_bag`) once and keeps what the
 tools need: the RunInfo and the :class:`~pi2_ros.run_config.RunConfig` it carries, the PolicyUpdates in
 order, and the accepted result of every roll-out with the request it answered (:meth:`RecordedRun.accepted`
-applies the learner's own acceptance rule, so the results are the ones the learning used).
+applies the learner's own acceptance rule, so the results are the ones the learning used). The configuration
+is checked before any tool builds a task or a learner from it (:func:`check_config`): a registered task, and
+sizes within what a run may ask for.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,7 +20,7 @@ import yaml
 
 from pi2_ros.recording.reader import Bag, BagError, open_bag
 
-__all__ = ["RecordedRun", "load_run"]
+__all__ = ["RecordedRun", "check_config", "load_run"]
 
 REQUESTS = "/pi2/rollout_requests"
 RESULTS = "/pi2/rollout_results"
@@ -26,6 +29,14 @@ RESULT_BATCHES = "/pi2/rollout_result_batches"
 UPDATES = "/pi2/policy_updates"
 # A roll-out's request or result travels alone or in a batch; either way it is one entry of the run's lists.
 _BATCHES = {REQUESTS: REQUEST_BATCHES, RESULTS: RESULT_BATCHES}
+# What a recorded configuration may ask for (checked before a task or learner is built from it): counts in
+# the task parameters (n_dofs, n_bases, ...), any other integer there, list lengths, roll-outs per update,
+# updates (a resumed run runs them). Generous for every task here (the dog: 12 DOFs; the arm: 50 x 10 bases).
+MAX_COUNT = 1_000
+MAX_INTEGER = 100_000
+MAX_LIST = 1_000
+MAX_ROLLOUTS = 100_000
+MAX_UPDATES = 10_000_000
 
 
 @dataclass
@@ -83,7 +94,10 @@ class RecordedRun:
             if request is None:
                 continue
             if n_steps is None:
-                n_steps = round(request.dmp.duration / request.dmp.dt) + 1
+                steps = request.dmp.duration / request.dmp.dt if request.dmp.dt > 0 else math.inf
+                if not math.isfinite(steps):
+                    continue  # no valid request has it; the contract refuses it wherever it is used
+                n_steps = round(steps) + 1
             try:
                 result_from_msg(m, n_steps)
             except ContractError:
@@ -105,8 +119,15 @@ def load_run(path: Path | str, topics: tuple[str, ...] = (REQUESTS, RESULTS, UPD
         info = bag.run_info
         try:
             config = RunConfig.from_yaml(info.config_yaml)
-        except (ValueError, TypeError, yaml.YAMLError) as exc:
-            raise BagError(f"{bag.path}: RunInfo.config_yaml is not a run configuration: {exc}") from exc
+        except Exception as exc:  # yaml errors, or a dataclass given what it cannot take
+            raise BagError(f"{bag.path}: RunInfo.config_yaml is not a run configuration: "
+                           f"{type(exc).__name__}: {exc}") from exc
+        if config.task != info.task:
+            raise BagError(f"{bag.path}: RunInfo names task {info.task!r}, its configuration {config.task!r}")
+        try:
+            check_config(config)
+        except ValueError as exc:
+            raise BagError(f"{bag.path}: RunInfo.config_yaml: {exc}") from exc
         try:
             versions = yaml.safe_load(info.versions_yaml or "") or {}
         except yaml.YAMLError:
@@ -115,6 +136,64 @@ def load_run(path: Path | str, topics: tuple[str, ...] = (REQUESTS, RESULTS, UPD
                           versions)
         _collect(bag, run, topics)
     return run
+
+
+def _numbers(value: object, where: str) -> Iterator[tuple[str, object]]:
+    """(path, value) of every number and list in a JSON/YAML value, lists and dicts walked."""
+    if isinstance(value, dict):
+        for k, v in value.items():
+            yield from _numbers(v, f"{where}.{k}")
+    elif isinstance(value, (list, tuple)):
+        yield where, value
+        for i, v in enumerate(value):
+            yield from _numbers(v, f"{where}[{i}]")
+    elif isinstance(value, (int, float)) and not isinstance(value, bool):
+        yield where, value
+
+
+def _registered(name: str) -> None:
+    """Raise ValueError unless ``name`` is a registered task (looked up by name: it never becomes a path)."""
+    try:
+        from pi2_ros.tasks import task_spec
+    except ImportError:  # the registry of a build without task plugins
+        from pi2_sim.tasks import TASKS
+
+        if name not in TASKS:
+            raise ValueError(f"unknown task {name!r}; known tasks: {', '.join(sorted(TASKS))}") from None
+        return
+    task_spec(name)
+
+
+def check_config(config: Any) -> None:
+    """What a recorded run's configuration may ask for, checked before a task or a learner is built from it:
+    a registered task; every count in the task parameters (a key ``n_...``) at most :data:`MAX_COUNT`, every
+    other integer there at most :data:`MAX_INTEGER`, every list at most :data:`MAX_LIST` long, every number
+    finite; roll-outs per update at most :data:`MAX_ROLLOUTS`, updates at most :data:`MAX_UPDATES`.
+
+    Raises:
+        ValueError: naming the entry and the limit.
+    """
+    _registered(config.task)
+    for where, v in _numbers({"task_params": config.task_params, "algorithm_params": config.algorithm_params,
+                              "exploration": vars(config.exploration)}, ""):
+        if isinstance(v, (list, tuple)):
+            if len(v) > MAX_LIST:
+                raise ValueError(f"{where[1:]} has {len(v)} entries, more than {MAX_LIST}")
+        elif not math.isfinite(v):
+            raise ValueError(f"{where[1:]} is {v}")
+        elif isinstance(v, int) and where.startswith(".task_params"):
+            limit = MAX_COUNT if where.rsplit(".", 1)[-1].startswith("n_") else MAX_INTEGER
+            if abs(v) > limit:
+                raise ValueError(f"{where[1:]} = {v} is more than {limit}")
+    learner = config.learner
+    for name, limit in (("n_rollouts", MAX_ROLLOUTS), ("n_reuse", MAX_ROLLOUTS), ("n_new", MAX_ROLLOUTS),
+                        ("n_updates", MAX_UPDATES)):
+        value = getattr(learner, name, None)
+        if value is not None and not (isinstance(value, int) and 0 <= value <= limit):
+            raise ValueError(f"learner.{name} = {value!r} is not an integer from 0 to {limit}")
+    n = config.exploration.n_updates
+    if not (isinstance(n, int) and 0 <= n <= MAX_UPDATES):
+        raise ValueError(f"exploration.n_updates = {n!r} is not an integer from 0 to {MAX_UPDATES}")
 
 
 def _collect(bag: Bag, run: RecordedRun, topics: tuple[str, ...]) -> None:
