@@ -60,12 +60,23 @@ def commands(bag: Path, tmp: Path) -> list[list[str]]:
             ["replay", str(bag), "--rerun"], ["replay", str(bag)], ["train", "--resume", str(bag)]]
 
 
-def assert_refused_everywhere(bag: Path, tmp: Path, capsys, what: str) -> None:
+def assert_refused_everywhere(bag: Path, tmp: Path, capsys, what: str, recoverable: bool = True) -> None:
+    """Every command refuses ``bag`` with one line naming it; `pi2 bag recover --out` either rebuilds a bag
+    that opens, or refuses with one line too."""
     for argv in commands(bag, tmp):
         code, err = cli(argv, capsys)
         lines = err.strip().splitlines()
         assert code == 1, (what, argv, code, err)
         assert len(lines) == 1 and str(bag) in lines[0] and "Traceback" not in err, (what, argv, err)
+    if recoverable:
+        out = tmp / f"recovered-{bag.parent.name}"
+        code, err = cli(["bag", "recover", str(bag), "--out", str(out)], capsys)
+        if code == 0:
+            open_bag(out, require_run_info=False).close()
+            shutil.rmtree(out)
+        else:
+            lines = err.strip().splitlines()
+            assert code == 1 and len(lines) == 1 and str(bag) in lines[0], (what, err)
 
 
 def _bit_flips(size: int, rng: np.random.Generator) -> list[int]:
@@ -137,7 +148,7 @@ def test_absurd_sizes_and_unknown_tasks_from_a_valid_bag_are_refused_by_every_co
         "task '../../etc/passwd'": _with_run_info(good, tmp_path / "path", task="../../etc/passwd"),
     }
     for what, bag in cases.items():
-        assert_refused_everywhere(bag, tmp_path, capsys, what)
+        assert_refused_everywhere(bag, tmp_path, capsys, what, recoverable=False)
 
 
 def test_a_damaged_bag_as_a_separate_process_prints_one_line_and_no_traceback(good, tmp_path):
