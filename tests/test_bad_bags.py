@@ -219,3 +219,23 @@ def test_train_refuses_a_bag_it_cannot_write_before_it_starts_anything(tmp_path,
         lines = err.strip().splitlines()
         assert code == 1 and len(lines) == 1 and str(bag) in lines[0] and says in lines[0], err
         assert time.monotonic() - t0 < 10  # no executor was started (the no_leftovers fixture checks too)
+
+
+def test_each_chunks_crc_is_checked_as_it_is_read_when_the_file_has_no_other_checksum(good, tmp_path, capsys):
+    """A bag from a writer that leaves the data section and summary CRCs at 0 (none): a flipped bit in a
+    chunk is still named, by the chunk's own CRC, when the chunk is read."""
+    from pi2_ros.recording.integrity import _layout
+
+    bag, mcap = copy(good, tmp_path / "chunkcrc")
+    data = bytearray(mcap.read_bytes())
+    with mcap.open("rb") as f:
+        _, footer_at, _, data_end_at, _ = _layout(f)
+        f.seek(0)
+        chunks = sorted(make_reader(f).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
+    data[data_end_at + 9:data_end_at + 13] = bytes(4)  # data_section_crc: none
+    data[footer_at + 25:footer_at + 29] = bytes(4)  # summary_crc: none
+    data[chunks[len(chunks) // 2].chunk_start_offset + 80] ^= 0x08
+    mcap.write_bytes(bytes(data))
+    code, err = cli(["bag", "info", str(bag)], capsys)
+    lines = err.strip().splitlines()
+    assert code == 1 and len(lines) == 1 and str(mcap) in lines[0] and "checksum mismatch" in lines[0], err

@@ -6,8 +6,8 @@ the summary section and the footer up to that field. Together they cover every b
 closing magic; 0 means "not computed". rosbags 0.11.9's writer writes 0 in all three, so the recorder fills
 them in: :func:`write_chunk_crcs` makes the writer fill in each chunk's, :func:`seal` the other two once
 the file is closed.
-:func:`verify` checks the data section and summary CRCs of a closed file; the ``mcap`` reader checks each
-chunk's CRC as it reads it (``validate_crcs=True``).
+:func:`verify` checks the data section and summary CRCs of a closed file; rosbags' and the ``mcap``
+library's readers (``validate_crcs=True``) check each chunk's CRC as they read the chunk.
 """
 
 from __future__ import annotations

@@ -6,9 +6,10 @@ naming the file and what is wrong, never a traceback from a parser -- when the b
 MCAP, empty, not a pi2 training bag (no ``/pi2/run_info``) or of another contract version. Nothing read
 from a bag is trusted: ``metadata.yaml`` must be UTF-8 rosbag2 metadata whose files are plain names inside
 the folder and whose topics and counts agree with the MCAP file's summary; the MCAP file's checksums are
-verified (:mod:`pi2_ros.recording.integrity`: data section and summary when the bag is opened, each chunk's
-as it is read). The metadata is read with rosbags' rosbag2 reader, messages with the ``mcap`` reader, and
-deserialized by rclpy (``deserialize_message``) into pi2_msgs objects.
+verified (:mod:`pi2_ros.recording.integrity`: data section and summary when the bag is opened; rosbags'
+reader checks each chunk's as it reads it). The bag is read with rosbags' rosbag2 reader, its summary
+checked with the ``mcap`` reader's, and messages are deserialized by rclpy (``deserialize_message``) into
+pi2_msgs objects.
 """
 
 from __future__ import annotations
@@ -134,21 +135,17 @@ class Bag:
 
     def raw(self, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
         """The messages in recorded order (of ``topics`` only, if given), undeserialized."""
-        from mcap.reader import make_reader
-
-        wanted = list(self.topics) if topics is None else [t for t in topics if t in self.topics]
-        if not wanted:
+        wanted = None if topics is None else set(topics)
+        conns = [c for c in self._reader.connections if wanted is None or c.topic in wanted]
+        if not conns:
             return
-        for file in self.files:
-            with file.open("rb") as f:
-                try:
-                    for schema, channel, m in make_reader(f, validate_crcs=True).iter_messages(
-                            topics=wanted, log_time_order=True):
-                        yield BagMessage(channel.topic, schema.name if schema else "", int(m.log_time),
-                                         bytes(m.data), file)
-                except Exception as exc:  # a damaged chunk met while reading (CRC, framing, lengths)
-                    raise BagError(f"{file}: damaged data while reading messages: {type(exc).__name__}: "
-                                   f"{exc}") from exc
+        source = self.files[0] if len(self.files) == 1 else self.path
+        try:  # rosbags checks each chunk's CRC as it reads the chunk
+            for conn, stamp, data in self._reader.messages(connections=conns):
+                yield BagMessage(conn.topic, conn.msgtype, int(stamp), bytes(data), source)
+        except Exception as exc:  # a damaged chunk met while reading (CRC, framing, lengths)
+            raise BagError(f"{source}: damaged data while reading messages: {type(exc).__name__}: {exc}"
+                           ) from exc
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[tuple[str, int, Any]]:
         """(topic, timestamp [ns], deserialized message) in recorded order."""
