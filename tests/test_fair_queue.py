@@ -35,3 +35,62 @@ def test_every_item_once_in_run_order_and_no_run_waits_more_than_one_turn_per_ot
         if later:
             between = [out[j][0] for j in range(i + 1, later[0])]
             assert len(between) == len(set(between))
+
+
+def test_an_executor_answers_the_runs_in_turn_not_first_come_first_served(tmp_path, ros_context):
+    """Run "a" queues four batches, then run "b" one, while the executor is frozen: once it runs again,
+    b's batch is answered second (its turn), not fifth (behind a's backlog)."""
+    import signal
+    import time
+
+    import numpy as np
+    import rclpy
+    from rosprocs import start_executor
+
+    from pi2_msgs.msg import RolloutRequestBatch, RolloutResultBatch
+    from pi2_ros.contract import RequestContext, request_batch, request_to_msg
+    from pi2_ros.core.task import RolloutRequest
+    from pi2_ros.topics import REQUEST_BATCHES, RESULT_BATCHES, WORK_QOS
+    from pi2_sim.tasks import make_task
+
+    task = make_task("viapoint", {"n_dofs": 10})
+    cfg = task.dmp_config
+    ctx = RequestContext(task="viapoint", task_params={"n_dofs": 10}, dmp=task.dmp(), start=task.start,
+                         goal=task.goal, executor_id="arm_fair")
+    rng = np.random.default_rng(0)
+
+    def batch(run: str, update: int) -> RolloutRequestBatch:
+        eps = rng.normal(size=(cfg.n_steps, cfg.n_dofs, cfg.n_bases))
+        return request_batch([request_to_msg(RolloutRequest(run, update, i, task.initial_theta(), eps), ctx)
+                              for i in range(20)])
+
+    node = rclpy.create_node("pi2_test_fair", context=ros_context)
+    spin = rclpy.executors.SingleThreadedExecutor(context=ros_context)
+    spin.add_node(node)
+    answered: list[tuple[str, int]] = []
+    node.create_subscription(RolloutResultBatch, RESULT_BATCHES,
+                             lambda m: answered.append((m.results[0].run_id, m.results[0].update)), WORK_QOS)
+    pub = node.create_publisher(RolloutRequestBatch, REQUEST_BATCHES, WORK_QOS)
+    executor = start_executor(tmp_path, "arm_fair")
+    try:
+        deadline = time.monotonic() + 60
+        while not (pub.get_subscription_count() and node.count_publishers(RESULT_BATCHES)):
+            assert time.monotonic() < deadline, executor.output()
+            spin.spin_once(timeout_sec=0.05)
+        assert executor.wait_for_output("ready", 60), executor.output()
+        executor.signal_group(signal.SIGSTOP)
+        for m in [batch("a", u) for u in range(4)] + [batch("b", 0)]:
+            pub.publish(m)
+        executor.signal_group(signal.SIGCONT)
+        deadline = time.monotonic() + 60
+        while len(answered) < 5:
+            assert time.monotonic() < deadline, (answered, executor.output())
+            spin.spin_once(timeout_sec=0.05)
+    finally:
+        executor.signal_group(signal.SIGCONT)
+        executor.stop()
+        spin.shutdown()
+        node.destroy_node()
+    assert sorted(answered) == [("a", 0), ("a", 1), ("a", 2), ("a", 3), ("b", 0)]
+    assert [u for r, u in answered if r == "a"] == [0, 1, 2, 3]
+    assert answered.index(("b", 0)) <= 2, answered  # first come, first served: 4

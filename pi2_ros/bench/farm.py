@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import os
 import secrets
+import signal
 import sys
 import tempfile
 import time
@@ -62,6 +63,9 @@ def learner_main() -> int:
     from pi2_ros.executor_pool import ExecutorGone, RosExecutorPool
     from pi2_sim.tasks import make_task
 
+    # stopped by SIGINT or SIGTERM alike, through the finally below (the node and its DDS state go cleanly)
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     job = json.loads(Path(sys.argv[1]).read_text())
     module, name = job["fn"].split(":")
     fn = getattr(importlib.import_module(module), name)
@@ -72,7 +76,10 @@ def learner_main() -> int:
     wait_s = float(job["wait_s"])
     pool = RosExecutorPool(node, RequestContext(task=job["task"], task_params=job["task_params"],
                                                 dmp=task.dmp(), start=task.start, goal=task.goal),
-                           executor_wait=wait_s, rollout_timeout=max(30.0, wait_s))
+                           executor_wait=wait_s, rollout_timeout=max(30.0, wait_s),
+                           # an executor's heartbeat waits for the batch it computes: 6 dog roll-outs on a
+                           # loaded machine take longer than the nodes' default 3 s
+                           heartbeat_timeout=max(30.0, wait_s / 4))
     try:
         if len(pool.wait_for_executors(job["executors"], wait_s)) < job["executors"]:
             raise ExecutorGone(f"fewer than {job['executors']} executors appeared within {wait_s:.0f} s")

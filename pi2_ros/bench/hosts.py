@@ -13,17 +13,18 @@ Measured per case:
 - in-process, alone (one process, serial executor): per roll-out time t_r and the learner's serial time
   per update s_learner = (run wall time - time inside the executor) / updates;
 - over hosts, for every N in ``--hosts`` and R in ``--runs``: roll-outs/s of all runs together (roll-outs,
-  evaluations included, over the longest run's wall time), and with N = 1, R = 1 the update time T_1 over
-  ROS, so the serial part of an update over ROS, s = T_1 - k t_r (learner + transport; k roll-outs per
-  update);
+  evaluations included, over the longest run's wall time);
+- the targets' comparison, ``--pairs`` pairs of the same run in-process and over ROS with one executor
+  host (alternating which goes first): the update time T_1 over ROS against in-process, and for the arm the
+  ROS cost per roll-out, (T_1 - in-process update time) / k, against a bare round trip of one roll-out's
+  request/result between the learner host and an executor host (``pi2 bench transport``'s yardstick,
+  across hosts); from T_1 the serial part of an update over ROS, s = T_1 - k t_r (learner + transport; k
+  roll-outs per update);
 - the Amdahl projection with those numbers: an update over N hosts takes s + ceil(k / N) t_r, so one run's
   speed-up is T_1 / (s + ceil(k / N) t_r), bounded by T_1 / (s + t_r) from N = k on; R concurrent runs
   reach R k / (s + ceil(k R / N) t_r) roll-outs/s, bounded by the hosts' N / t_r;
 - behind a rate-limited link (``--rates``, tc units; one executor host): the bytes per update each way on
   the executor host's link and the update time, against the time the link's rate needs for those bytes;
-- the cross-host yardstick of ``pi2 bench transport`` (the arm): a bare round trip of one roll-out's
-  request/result between the learner host and an executor host, against the ROS cost per roll-out
-  (T_1 - in-process update time) / k; for the dog, ROS with 1 executor host / in-process, whole runs.
 
 On a 2-core machine every host shares the same two cores: the measured part says the design is correct
 and what it costs across a network, not how it speeds up; the projection says what hosts with cores of
@@ -36,6 +37,7 @@ import argparse
 import json
 import math
 import os
+import signal
 import sys
 import tempfile
 import time
@@ -56,7 +58,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--trials", type=int, default=30, help="roll-outs per dog run (the dog bench's)")
     parser.add_argument("--rates", nargs="*", default=["10mbit", "1mbit"], help="link rates to train behind")
     parser.add_argument("--round-trips", type=int, default=200, help="bare round trips for the yardstick")
-    parser.add_argument("--repeats", type=int, default=1, help="repeats of every over-hosts measurement")
+    parser.add_argument("--repeats", type=int, default=1, help="repeats of every scaling measurement")
+    parser.add_argument("--pairs", type=int, default=4,
+                        help="pairs of the targets' comparison (in-process / over 1 executor host)")
     parser.add_argument("--json", type=Path, help="write the figures here")
 
 
@@ -135,7 +139,7 @@ def in_process(case: str, args: argparse.Namespace, n_runs: int) -> dict[str, An
                 "executor_s": timed.busy_s,
                 "rollouts": timed.rollouts,
                 "updates": updates,
-                "update_time_ms": out.get("update_time_ms"),
+                "update_s": _update_s(out, wall),
             }
         )
         close = getattr(task, "close", None)
@@ -202,7 +206,7 @@ def over_hosts(
             a["tx_bytes"] - b["tx_bytes"] for a, b in zip(after, before, strict=True)
         )
         / updates,
-        "update_s": float(np.median([o["farm"]["wall_s"] / c[0] for o, c in zip(outs, counts, strict=True)])),
+        "update_s": float(np.median([_update_s(o, o["farm"]["wall_s"]) for o in outs])),
     }
     if rate:
         bits_per_s = _rate_bits(rate)
@@ -211,6 +215,41 @@ def over_hosts(
             "results": 8 * row["result_bytes_per_update"] / bits_per_s,
         }
     return row
+
+
+def _update_s(out: dict[str, Any], wall_s: float) -> float:
+    """A run's time per update [s]: the median over its updates where the run reports it (the arm), else
+    its wall time over its updates (the dog)."""
+    if out.get("update_time_ms") is not None:
+        return out["update_time_ms"] / 1e3
+    return wall_s / _counts(out)[0]
+
+
+def yardstick(case: str, args: argparse.Namespace, reference: list[list[float]]) -> dict[str, Any]:
+    """The targets' comparison, pair by pair: the same run (seed 0) in-process and over ROS with one
+    executor host, which goes first alternating; for the arm also a bare cross-host round trip in every
+    pair. Ratios are geometric means over pairs with 90 % bootstrap intervals."""
+    from pi2_ros.bench.paired import median_interval, paired_ratio
+
+    local, ros, floors, loads = [], [], [], []
+    for p in range(args.pairs):
+        loads.append(os.getloadavg()[0])
+        for side in ("local", "ros") if p % 2 == 0 else ("ros", "local"):
+            if side == "local":
+                ref = in_process(case, args, 1)
+                local.append(ref["per_run"][0]["update_s"])
+            else:
+                ros.append(over_hosts(case, args, 1, 1, reference)["update_s"])
+        if case == "viapoint50":
+            floors.append(cross_host_floor(case, args.round_trips)["round_trip_ms_median"])
+    out: dict[str, Any] = {"in_process_update_s": local, "ros_1_host_update_s": ros, "load": loads,
+                           "ros_1_host_over_in_process": paired_ratio(ros, local)}
+    if floors:
+        cost = [1e3 * (r - i) / ROLLOUTS_PER_UPDATE for r, i in zip(ros, local, strict=True)]
+        out["floor_round_trip_ms"] = floors
+        out["ros_cost_ms_per_rollout"] = cost
+        out["ros_cost_over_floor"] = median_interval([c / f for c, f in zip(cost, floors, strict=True)])
+    return out
 
 
 def _rate_bits(rate: str) -> float:
@@ -282,8 +321,11 @@ def run(args: argparse.Namespace) -> int:
         print(f"pi2 bench hosts: cannot emulate hosts here: {why}", file=sys.stderr)
         return 2
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    # a long bench stopped with SIGTERM still stops its processes and removes its hosts (the finally blocks)
+    signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
     results: dict[str, Any] = {
         "cpus": os.cpu_count(),
+        "load_at_start": os.getloadavg()[0],
         "settings": {k: v for k, v in vars(args).items() if not k.startswith("_") and k != "json"},
     }
     for case in args.cases:
@@ -308,42 +350,35 @@ def run(args: argparse.Namespace) -> int:
                         flush=True,
                     )
         row["scaling"] = scaling
-        ones = [r for r in scaling if r["hosts"] == 1 and r["runs"] == 1]
-        if ones:
-            t1 = float(np.median([r["update_s"] for r in ones]))
-            serial = max(0.0, t1 - ROLLOUTS_PER_UPDATE * t_r)
-            row["ros_update_s_1_host"] = t1
-            row["serial_s_per_update_over_ros"] = serial
-            inproc_update = float(np.median([r["wall_s"] / r["updates"] for r in ref["per_run"]]))
-            row["in_process_update_s"] = inproc_update
-            row["ros_1_host_over_in_process"] = t1 / inproc_update
-            row["ros_cost_ms_per_rollout"] = 1e3 * (t1 - inproc_update) / ROLLOUTS_PER_UPDATE
-            hosts = sorted({1, 2, 3, 4, 6, 8, 16, 32, 64, *args.hosts})
-            row["amdahl"] = {str(r): amdahl(t_r, serial, hosts, r) for r in args.runs}
+        print(f"  targets: {args.pairs} pairs, in-process / over 1 executor host", flush=True)
+        ys = row["targets"] = yardstick(case, args, ref["curves"])
+        t1 = float(np.median(ys["ros_1_host_update_s"]))
+        serial = max(0.0, t1 - ROLLOUTS_PER_UPDATE * t_r)
+        row["ros_update_s_1_host"] = t1
+        row["serial_s_per_update_over_ros"] = serial
+        hosts = sorted({1, 2, 3, 4, 6, 8, 16, 32, 64, *args.hosts})
+        row["amdahl"] = {str(r): amdahl(t_r, serial, hosts, r) for r in args.runs}
+        g = ys["ros_1_host_over_in_process"]
+        print(
+            f"  over ROS, 1 host: update {1e3 * t1:.1f} ms; / in-process {g['ratio']:.3f} (90 % interval "
+            f"{g['low_90']:.3f}-{g['high_90']:.3f}); serial part {1e3 * serial:.1f} ms per update "
+            f"(learner + transport)",
+            flush=True,
+        )
+        if "ros_cost_over_floor" in ys:
+            c = ys["ros_cost_over_floor"]
             print(
-                f"  over ROS, 1 host: update {1e3 * t1:.1f} ms = {row['ros_1_host_over_in_process']:.3f} x "
-                f"in-process; serial part {1e3 * serial:.1f} ms per update (learner + transport)",
+                f"  bare cross-host round trip {np.median(ys['floor_round_trip_ms']):.2f} ms; ROS cost per "
+                f"roll-out / that: {c['median']:.2f}x (90 % interval {c['low_90']:.2f}-{c['high_90']:.2f})",
                 flush=True,
             )
-            for r, proj in row["amdahl"].items():
-                print(
-                    f"  Amdahl, {r} run(s): "
-                    + ", ".join(
-                        f"{p['hosts']} hosts {p['rollouts_per_s']:.0f}/s ({p['speedup_over_1_host']:.1f}x)"
-                        for p in proj
-                    ),
-                    flush=True,
-                )
-        if case == "viapoint50":
-            f = cross_host_floor(case, args.round_trips)
-            row["cross_host_floor"] = f
-            if "ros_cost_ms_per_rollout" in row:
-                row["ros_cost_over_floor"] = row["ros_cost_ms_per_rollout"] / f["round_trip_ms_median"]
-            cost = row.get("ros_cost_ms_per_rollout", math.nan)
-            ratio = row.get("ros_cost_over_floor", math.nan)
+        for r, proj in row["amdahl"].items():
             print(
-                f"  bare cross-host round trip {f['round_trip_ms_median']:.2f} ms (request "
-                f"{f['request_bytes']} B); ROS cost {cost:.2f} ms per roll-out = {ratio:.2f}x",
+                f"  Amdahl, {r} run(s): "
+                + ", ".join(
+                    f"{p['hosts']} hosts {p['rollouts_per_s']:.0f}/s ({p['speedup_over_1_host']:.1f}x)"
+                    for p in proj
+                ),
                 flush=True,
             )
         slow = []
