@@ -6,7 +6,8 @@ per executor, not once per roll-out), and spins the node until every request has
 from result batches and single results alike. Along the way it:
 
 - reissues a roll-out to another executor when its result is FAILED or REFUSED, breaks the contract
-  (NaN costs, wrong sizes, other contract version), takes longer than ``rollout_timeout``, or when its
+  (NaN costs, wrong sizes, other contract version), passes its deadline (``rollout_timeout`` from its send,
+  or from its start on a serial executor such as a robot: :mod:`pi2_ros.rollout_deadlines`), or when its
   executor stops sending heartbeats (dead);
 - ignores duplicates and results of other runs or of requests no longer pending;
 - keeps going when an executor dies or a new one joins (new ones get work from the next assignment on).
@@ -18,6 +19,7 @@ seconds is dead. Nothing here knows what a task is: the learner never knows wher
 from __future__ import annotations
 
 import functools
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -38,6 +40,7 @@ from pi2_ros.contract import (
 )
 from pi2_ros.core.task import RolloutRequest
 from pi2_ros.core.task import RolloutResult as CoreResult
+from pi2_ros.rollout_deadlines import RolloutDeadlines
 from pi2_ros.topics import REQUEST_BATCHES, RESULT_BATCHES, RESULTS, STATUS, STATUS_QOS, WORK_QOS
 
 __all__ = ["ExecutorGone", "RosExecutorPool"]
@@ -53,6 +56,7 @@ class _Peer:
     tasks: list[str]
     last_seen: float
     outstanding: set[int] = field(default_factory=set)
+    ready: bool = True  # False: a serial executor that is disarmed (it refuses every roll-out)
 
 
 @dataclass
@@ -65,13 +69,19 @@ class _Pending:
     reasons: list[str] = field(default_factory=list)
 
 
+def _key(request: RolloutRequest) -> tuple[str, int, int]:
+    """A roll-out's name for its deadline: (run id, update, index)."""
+    return (request.run_id, int(request.update), int(request.index))
+
+
 class RosExecutorPool:
     """Runs batches of roll-outs on the executor nodes in the ROS graph.
 
     Args:
         node: the learner's node (its default callback group is spun here).
         context: task name/parameters and DMP every request carries (attempt and executor_id are set here).
-        rollout_timeout: seconds before a roll-out is reissued to another executor.
+        rollout_timeout: seconds before a roll-out is reissued to another executor (from its send; on a
+            serial executor from its start there, :mod:`pi2_ros.rollout_deadlines`).
         heartbeat_timeout: seconds without a heartbeat after which an executor counts as dead.
         executor_wait: seconds to wait for a live executor before giving up (ExecutorGone).
         max_attempts: attempts per roll-out before the batch fails (ExecutorGone).
@@ -93,6 +103,7 @@ class RosExecutorPool:
         self.node = node
         self.context = context
         self.rollout_timeout = rollout_timeout
+        self.deadlines = RolloutDeadlines(rollout_timeout)
         self.heartbeat_timeout = heartbeat_timeout
         self.executor_wait = executor_wait
         self.max_attempts = max_attempts
@@ -111,6 +122,7 @@ class RosExecutorPool:
         self._executor = SingleThreadedExecutor(context=node.context)
         self._executor.add_node(node)
         self._warned_versions: set[str] = set()
+        self._warned_slow: set[str] = set()
         self._open = False  # a submitted batch not collected yet
         self._deferred: list[Callable[[], None]] = []
         self.reissues = 0
@@ -141,10 +153,37 @@ class RosExecutorPool:
             return
         peer = self.peers.get(m.executor_id)
         if peer is None:
-            self.peers[m.executor_id] = _Peer(m.executor_id, list(m.tasks), time.monotonic())
+            peer = self.peers[m.executor_id] = _Peer(m.executor_id, list(m.tasks), time.monotonic())
             self.node.get_logger().info(f"executor {m.executor_id} joined")
         else:
             peer.last_seen = time.monotonic()
+        self._follow(m, peer)
+
+    def _follow(self, m: ExecutorStatus, peer: _Peer) -> None:
+        """What a serial executor (a robot) reports: its roll-outs' deadlines follow it, and work waits while
+        it is disarmed. Told to the user once per executor."""
+        log = self.node.get_logger()
+        serial, duration = bool(m.serial), float(m.expected_rollout_duration)
+        duration = duration if math.isfinite(duration) else 0.0
+        if serial and not self.deadlines.serial(m.executor_id):
+            log.info(f"executor {m.executor_id} runs one roll-out at a time: each has rollout_timeout "
+                     f"{self.rollout_timeout:.1f} s from its start there")
+        active = (m.active_run_id, int(m.active_update), int(m.active_rollout)) if m.active_run_id else None
+        self.deadlines.status(m.executor_id, time.monotonic(), serial, duration, active,
+                              bool(m.awaiting_operator))
+        if serial and duration > self.rollout_timeout and m.executor_id not in self._warned_slow:
+            self._warned_slow.add(m.executor_id)
+            log.warning(f"roll-outs on {m.executor_id} take about {duration:.1f} s, longer than "
+                        f"rollout_timeout {self.rollout_timeout:.1f} s: they will time out; raise "
+                        "rollout_timeout")
+        ready = bool(m.armed) or not serial
+        if ready != peer.ready:
+            if ready:
+                log.info(f"executor {m.executor_id} is armed: it gets roll-outs again")
+            else:
+                log.warning(f"executor {m.executor_id} is disarmed: its roll-outs wait until its operator "
+                            "arms it (at the executor's console)")
+        peer.ready = ready
 
     def live(self) -> list[str]:
         """Ids of the executors heard from within ``heartbeat_timeout``, sorted."""
@@ -180,7 +219,7 @@ class RosExecutorPool:
         deadline = time.monotonic() + self.executor_wait
         waiting = False
         while True:
-            live = self.live()
+            live = [e for e in self.live() if self.peers[e].ready]
             fresh = [e for e in live if e not in pending.tried] or live
             if fresh:
                 break
@@ -198,6 +237,8 @@ class RosExecutorPool:
         pending.executor_id = target
         pending.tried.append(target)
         pending.sent_at = time.monotonic()
+        req = pending.request
+        self.deadlines.sent(_key(req), target, pending.sent_at)
         self.peers[target].outstanding.add(index)
         ctx = RequestContext(**{**self.context.__dict__, "executor_id": target, "attempt": pending.attempt})
         return target, request_to_msg(pending.request, ctx)
@@ -279,6 +320,8 @@ class RosExecutorPool:
             self._wait(requests, keys, pending, results, n_steps)
         finally:
             self._open = False
+            for p in pending.values():
+                self.deadlines.done(_key(p.request))
         return [r for r in results if r is not None]
 
     def _take(self, received: list[RolloutResult], requests: list[RolloutRequest],
@@ -292,6 +335,8 @@ class RosExecutorPool:
             if i is None or i not in pending:
                 continue  # another batch's, or a duplicate of a finished roll-out
             p = pending[i]
+            if m.executor_id == p.executor_id:
+                self.deadlines.progress(m.executor_id, time.monotonic())
             try:
                 result = result_from_msg(m, n_steps)
             except ContractError as exc:
@@ -305,6 +350,7 @@ class RosExecutorPool:
             self.served[m.executor_id] = self.served.get(m.executor_id, 0) + 1
             if p.executor_id in self.peers:
                 self.peers[p.executor_id].outstanding.discard(i)
+            self.deadlines.done(_key(p.request))
             del pending[i]
 
     def _wait(self, requests: list[RolloutRequest], keys: dict[tuple[int, int], int],
@@ -321,10 +367,10 @@ class RosExecutorPool:
                     # these results first): at most the batch being processed is not on disk yet
                     self.after_next_send(functools.partial(self.on_message, kind, received, raw))
                 self._take(inner, requests, keys, pending, results, n_steps)
-            now = time.monotonic()
             live = set(self.live())
+            expired = dict(self.deadlines.expired(time.monotonic()))
             for i, p in list(pending.items()):
                 if p.executor_id not in live:
                     self._retry(i, p, f"executor {p.executor_id} died")
-                elif now - p.sent_at > self.rollout_timeout:
-                    self._retry(i, p, f"no result within {self.rollout_timeout:.1f} s")
+                elif _key(p.request) in expired:
+                    self._retry(i, p, expired[_key(p.request)])

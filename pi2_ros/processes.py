@@ -26,6 +26,8 @@ class NodeProcess:
         argv: the command, e.g. ``["ros2-style-executable", "--ros-args", "-p", "x:=1"]``.
         log_path: where stdout and stderr go (None: inherit the parent's).
         env: environment additions.
+        stdin: give the process a pipe as its standard input (:meth:`type_line` writes to it), as a
+            terminal gives a node its operator's keystrokes; else it reads nothing (/dev/null).
     """
 
     def __init__(
@@ -34,6 +36,7 @@ class NodeProcess:
         argv: Sequence[str],
         log_path: Path | None = None,
         env: Mapping[str, str] | None = None,
+        stdin: bool = False,
     ) -> None:
         self.name = name
         self.argv = list(argv)
@@ -45,7 +48,7 @@ class NodeProcess:
             self.argv,
             stdout=self._log,
             stderr=subprocess.STDOUT if self._log else None,
-            stdin=subprocess.DEVNULL,
+            stdin=subprocess.PIPE if stdin else subprocess.DEVNULL,
             env=full_env,
             start_new_session=True,
         )
@@ -56,6 +59,12 @@ class NodeProcess:
 
     def alive(self) -> bool:
         return self.popen.poll() is None
+
+    def type_line(self, text: str) -> None:
+        """Write ``text`` and a newline to the process's standard input (needs ``stdin=True``)."""
+        assert self.popen.stdin is not None, "started without stdin=True"
+        self.popen.stdin.write(text.encode() + b"\n")
+        self.popen.stdin.flush()
 
     def signal_group(self, sig: int) -> None:
         """Send ``sig`` to this process's own group (and nothing else)."""
@@ -85,6 +94,8 @@ class NodeProcess:
     def wait(self, timeout: float | None = None) -> int:
         """Wait for exit; returns the exit code (negative: killed by that signal)."""
         code = self.popen.wait(timeout)
+        if self.popen.stdin is not None and not self.popen.stdin.closed:
+            self.popen.stdin.close()
         if self._log is not None:
             self._log.close()
             self._log = None

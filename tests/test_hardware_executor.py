@@ -19,7 +19,9 @@ The tests allow 1e-3 relative on the total and 5 % on the acceleration term.
 
 from __future__ import annotations
 
+import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -31,10 +33,11 @@ import numpy as np
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
+from rcl_interfaces.msg import Log  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Empty, String  # noqa: E402
+from std_msgs.msg import Empty  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from pi2_msgs.msg import RolloutResult  # noqa: E402
@@ -42,7 +45,7 @@ from pi2_ros.contract import RequestContext, request_to_msg  # noqa: E402
 from pi2_ros.core.measured import measured_derivatives  # noqa: E402
 from pi2_ros.core.task import RolloutRequest as CoreRequest  # noqa: E402
 from pi2_ros.core.task import run_rollout  # noqa: E402
-from pi2_ros.executors.hardware.node import COMMAND_QOS, JOINT_STATE_QOS, OPERATOR_QOS, PROMPT_QOS  # noqa: E402
+from pi2_ros.executors.hardware.node import COMMAND_QOS, JOINT_STATE_QOS, OPERATOR_QOS  # noqa: E402
 from pi2_ros.processes import NodeProcess  # noqa: E402
 from pi2_ros.topics import REQUESTS, RESULTS, WORK_QOS  # noqa: E402
 from pi2_sim.tasks import make_task  # noqa: E402
@@ -62,14 +65,25 @@ RUN_ID = EXECUTOR_ID
 
 
 def _node_process(name: str, module: str, tmp_path: Path, *params: str) -> NodeProcess:
+    """A node from the shipped parameter file; the hardware executor armed at start (unless ``params`` say
+    otherwise: the last value of a parameter wins) and with a pipe as its console's keyboard."""
     argv = [sys.executable, "-m", module, "--ros-args", "--params-file", str(CONFIG)]
     if module == HW:
         # On a test machine whose cores are shared by several suites, a node can be starved of the CPU for
         # longer than the shipped 0.5 s; joint-state freshness itself is tested with its own timeouts.
-        params = (f"executor_id:={EXECUTOR_ID}", "joint_state_timeout:=2.0", *params)
+        params = (f"executor_id:={EXECUTOR_ID}", "joint_state_timeout:=2.0", "armed_on_start:=true", *params)
     for p in params:
         argv += ["-p", p]
-    return NodeProcess(name, argv, log_path=tmp_path / f"{name}.log", env=ENV)
+    return NodeProcess(name, argv, log_path=tmp_path / f"{name}.log", env=ENV, stdin=module == HW)
+
+
+def _codes(executor: NodeProcess, command: str) -> list[str]:
+    """The one-time codes the executor showed its operator for ``command`` ("arm" or "go"), in order."""
+    return re.findall(rf"type:  {command} (\d{{4}})", executor.output())
+
+
+def _task_params(params: dict) -> str:
+    return f"task_params:='{json.dumps(params)}'"  # quoted: YAML would read a mapping
 
 
 def _request(task_params: dict, rollout: int, theta: np.ndarray | None = None, eps: np.ndarray | None = None,
@@ -94,19 +108,14 @@ class Operator:
         self.results: list[RolloutResult] = []
         self.trajectories: list[JointTrajectory] = []
         self.states: list[tuple[float, np.ndarray]] = []
-        self.prompts: list[str] = []
         self.watched: list[NodeProcess] = []  # executor processes to diagnose when a result is missing
         n = self.node
         self.requests = n.create_publisher(type(_request(PARAMS_2DOF, 0)[0]), REQUESTS, WORK_QOS)
         self.abort_pub = n.create_publisher(Empty, "/pi2/abort", OPERATOR_QOS)
-        self.rearm_pub = n.create_publisher(Empty, f"{EXE}/rearm", OPERATOR_QOS)
-        self.confirm_pub = n.create_publisher(Empty, f"{EXE}/confirm", OPERATOR_QOS)
         self.state_pub = n.create_publisher(JointState, "/joint_states", COMMAND_QOS)
         self.result_sub = n.create_subscription(RolloutResult, RESULTS, self._on_result, WORK_QOS)
         self.traj_sub = n.create_subscription(JointTrajectory, TRAJ, self.trajectories.append, COMMAND_QOS)
         self.state_sub = n.create_subscription(JointState, "/joint_states", self._on_state, JOINT_STATE_QOS)
-        n.create_subscription(String, f"{EXE}/confirm_prompt", lambda m: self.prompts.append(m.data),
-                              PROMPT_QOS)
 
     def _on_result(self, m: RolloutResult) -> None:
         if m.run_id == RUN_ID and m.executor_id == EXECUTOR_ID:
@@ -128,7 +137,7 @@ class Operator:
 
     def wait_for_executor(self, executor: NodeProcess, robot: NodeProcess | None = None) -> None:
         """The graph is connected both ways and the executor says it sees the controller and joint states."""
-        pubs = [self.requests, self.abort_pub, self.rearm_pub, self.confirm_pub]
+        pubs = [self.requests, self.abort_pub]
         # Counts alone could be met by another run's nodes sharing the domain: ask for our executor by name.
         n = self.node
         ours = lambda infos: any(i.node_name == "hardware_executor" for i in infos)  # noqa: E731
@@ -273,61 +282,83 @@ def test_rollouts_end_to_end_with_return_to_start_limits_and_malformed(tmp_path,
         values = dict(zip(r.measurement_names, r.measurement_values, strict=True))
         assert values["hw_start_error"] <= 0.01 and values["hw_max_tracking_error"] < 0.2
 
-        # 3. Refused before anything is sent: malformed; position limit; velocity limit.
+        # 3. Refused before anything is sent: malformed; position limit; velocity limit; another task's
+        #    parameters (10^12 DOFs: refused unbuilt); a DMP of 10^9 DOFs (refused unread).
         n_sent = len(operator.trajectories)
         bad, _, _ = _request(PARAMS_2DOF, 2)
         bad.contract_version = 99
         operator.send(bad)
         assert operator.result(2).status == REFUSED and "contract version" in operator.result(2).message
 
-        slow = {"n_dofs": 2, "duration": 1.0}
-        theta = make_task("viapoint", slow).initial_theta()
-        theta[1, 3:] += 1500.0  # pushes joint2 past its 2.2 rad limit, at about 7 rad/s
-        msg, core, task = _request(slow, 3, theta=theta)
-        states = task.simulate(core.parameters())
-        assert states.y[:, 1].max() > 2.2 and np.abs(states.yd).max(axis=0)[1] < 8.0  # position only
+        theta = make_task("viapoint", PARAMS_2DOF).initial_theta()
+        theta[1, 3:] += 1500.0  # pushes joint2 past its 2.2 rad limit
+        msg, core, task = _request(PARAMS_2DOF, 3, theta=theta)
+        assert task.simulate(core.parameters()).y[:, 1].max() > 2.2
         operator.send(msg)
         r = operator.result(3)
         assert r.status == REFUSED and "joint 'joint2' position" in r.message and "nothing sent" in r.message
 
-        fast = {"n_dofs": 2, "duration": 0.25, "via_time": 0.15}
-        msg, core, task = _request(fast, 4)
+        theta = make_task("viapoint", PARAMS_2DOF).initial_theta()
+        theta[1, ::2] += 800.0  # joint2 oscillates at up to 12 rad/s within its position limits
+        theta[1, 1::2] -= 800.0
+        msg, core, task = _request(PARAMS_2DOF, 4, theta=theta)
         states = task.simulate(core.parameters())
-        assert states.y.max() < 2.2 and np.abs(states.yd).max() > 8.0  # velocity only
+        assert states.y.max() < 2.2 and states.y.min() > -0.5 and np.abs(states.yd).max() > 8.0
         operator.send(msg)
         r = operator.result(4)
         assert r.status == REFUSED and "velocity" in r.message and "position" not in r.message, r.message
+
+        huge, _, _ = _request(PARAMS_2DOF, 6)
+        huge.task_params = json.dumps({"n_dofs": 10**12})
+        operator.send(huge)
+        r = operator.result(6)
+        assert r.status == REFUSED and "task_params" in r.message and "10000000" in r.message, r.message
+        huge, _, _ = _request(PARAMS_2DOF, 7)
+        huge.dmp.n_dofs = 10**9
+        operator.send(huge)
+        r = operator.result(7)
+        assert r.status == REFUSED and "1000000000 DOFs" in r.message, r.message
         operator.spin_for(0.3)
         assert len(operator.trajectories) == n_sent and _received(robot) == n_sent, "a refused roll-out moved"
 
-        # 4. ... and it keeps serving.
+        # 4. ... and it keeps serving; a request addressed to any executor (or another) is not its business.
+        anyone, _, _ = _request(PARAMS_2DOF, 8)
+        anyone.executor_id = ""
+        operator.send(anyone)
         msg, core, task = _request(PARAMS_2DOF, 5)
         operator.send(msg)
         r = operator.result(5)
+        assert not [m for m in operator.results if m.rollout == 8]  # served in order: 8 would be answered
+        assert "ignored roll-out requests addressed to any executor" in executor.output()
         assert r.status == OK, r.message
         _assert_close_to_simulation(r, run_rollout(task, core))
     finally:
         _stop_all(executor, robot)
 
 
-def _assert_close_to_simulation(r: RolloutResult, sim) -> None:
+def _assert_close_to_simulation(r: RolloutResult, sim, acceleration: bool = True) -> None:
+    """The measured cost is the simulated one (module docstring); ``acceleration``: its acceleration term
+    too (on a slow roll-out the measured stop into the hold is a large part of that small term)."""
     q, q_sim = np.asarray(r.state_costs), sim.state_costs
     assert q.shape == q_sim.shape
     assert abs(q.sum() - q_sim.sum()) <= 1e-3 * q_sim.sum(), (q.sum(), q_sim.sum())
     values = dict(zip(r.measurement_names, r.measurement_values, strict=True))
-    assert abs(values["acc_cost"] - sim.measurements["acc_cost"]) <= 0.05 * sim.measurements["acc_cost"]
+    if acceleration:
+        assert abs(values["acc_cost"] - sim.measurements["acc_cost"]) <= 0.05 * sim.measurements["acc_cost"]
     assert abs(values["via_error"] - sim.measurements["via_error"]) <= 1e-4
 
 
-def test_abort_stops_motion_and_refuses_until_rearmed(tmp_path, operator):
+SLOW = {"n_dofs": 2, "duration": 3.0}
+
+
+def test_abort_stops_motion_and_refuses_until_armed_at_the_console(tmp_path, operator):
     robot = _node_process("fake_robot", "pi2_ros.fake_robot", tmp_path)
-    executor = _node_process("hardware_executor", HW, tmp_path,
+    executor = _node_process("hardware_executor", HW, tmp_path, _task_params(SLOW),
                              "return_velocity:=4.0", "return_min_duration:=0.3")
     try:
         operator.watched.append(executor)
         operator.wait_for_executor(executor, robot)
-        slow = {"n_dofs": 2, "duration": 3.0}
-        msg, _, task = _request(slow, 0)
+        msg, _, task = _request(SLOW, 0)
         operator.send(msg)
         # Abort 0.8 s into the 3 s roll-out, timed from the trajectory's own start stamp (the test's view of
         # the joint states may lag under load, the stamp does not).
@@ -359,26 +390,29 @@ def test_abort_stops_motion_and_refuses_until_rearmed(tmp_path, operator):
         assert np.abs(later[-1] - stopped_at).max() < 0.05
 
         # Disarmed: refused, nothing sent.
-        msg, _, _ = _request(PARAMS_2DOF, 1)
+        msg, _, _ = _request(SLOW, 1)
         operator.send(msg)
         r = operator.result(1)
-        assert r.status == REFUSED and "disarmed" in r.message and "rearm" in r.message, r.message
+        assert r.status == REFUSED and "disarmed" in r.message, r.message
+        assert "arms it at the console" in r.message, r.message
         operator.spin_for(0.2)
         assert len(operator.trajectories) == 2
 
-        # Re-armed: served again, starting with a return to the start from where it stopped.
-        operator.rearm_pub.publish(Empty())
-        assert operator.spin_until(lambda: "re-armed" in executor.output(), 10), executor.output()
-        msg, core, task = _request(PARAMS_2DOF, 2)
+        # Armed at the console with the code it showed after the abort: served again, starting with a
+        # return to the start from where it stopped.
+        assert operator.spin_until(lambda: _codes(executor, "arm"), 10), executor.output()
+        executor.type_line(f"arm {_codes(executor, 'arm')[-1]}")
+        assert operator.spin_until(lambda: "ARMED: roll-outs move the robot" in executor.output(), 10)
+        msg, core, task = _request(SLOW, 2)
         operator.send(msg)
         r = operator.result(2)
         assert r.status == OK, r.message
         assert len(operator.trajectories) == 4
         assert np.allclose(operator.trajectories[2].points[-1].positions, task.start)
-        _assert_close_to_simulation(r, run_rollout(task, core))
+        _assert_close_to_simulation(r, run_rollout(task, core), acceleration=False)
 
         # An abort during the return to start fails that roll-out too.
-        msg, _, _ = _request(PARAMS_2DOF, 3)
+        msg, _, _ = _request(SLOW, 3)
         operator.send(msg)
         assert operator.spin_until(lambda: len(operator.trajectories) == 5, 10)  # the return move
         operator.abort_pub.publish(Empty())
@@ -392,11 +426,11 @@ def test_abort_stops_motion_and_refuses_until_rearmed(tmp_path, operator):
 
 def test_stopping_the_executor_mid_rollout_holds_the_robot(tmp_path, operator):
     robot = _node_process("fake_robot", "pi2_ros.fake_robot", tmp_path)
-    executor = _node_process("hardware_executor", HW, tmp_path)
+    executor = _node_process("hardware_executor", HW, tmp_path, _task_params(SLOW))
     try:
         operator.watched.append(executor)
         operator.wait_for_executor(executor, robot)
-        msg, _, _ = _request({"n_dofs": 2, "duration": 3.0}, 0)
+        msg, _, _ = _request(SLOW, 0)
         operator.send(msg)
         assert operator.spin_until(lambda: len(operator.trajectories) == 1, 10)
         operator.spin_for(0.3)
@@ -409,28 +443,100 @@ def test_stopping_the_executor_mid_rollout_holds_the_robot(tmp_path, operator):
         _stop_all(executor, robot)
 
 
-def test_confirmation_timeout_refuses_and_confirmation_runs(tmp_path, operator):
+class Rogue:
+    """Another node on the domain: publishes on every topic that could arm or confirm the executor, and
+    reads every log line any node sends to /rosout."""
+
+    def __init__(self, operator: Operator) -> None:
+        n = self.node = operator.node
+        self.pubs = [n.create_publisher(Empty, f"{EXE}/{topic}", OPERATOR_QOS)
+                     for topic in ("arm", "rearm", "confirm")]
+        self.rosout: list[str] = []
+        n.create_subscription(Log, "/rosout", lambda m: self.rosout.append(m.msg), 100)
+
+    def connected(self) -> bool:
+        return all(p.get_subscription_count() >= 1 for p in self.pubs)
+
+    def strike(self, operator: Operator, times: int = 5) -> None:
+        for _ in range(times):
+            for p in self.pubs:
+                p.publish(Empty())
+            operator.spin_for(0.02)
+
+
+def test_only_the_operator_at_the_console_arms_and_gives_the_go_ahead(tmp_path, operator):
+    """The shipped default: disarmed at start. A rogue node publishing ~/arm, ~/rearm, ~/confirm (at start,
+    while a roll-out waits for its go-ahead, right after an operator's abort) moves nothing; the codes that
+    do arm and confirm appear on the executor's terminal only, never on /rosout, and each is good once."""
     robot = _node_process("fake_robot", "pi2_ros.fake_robot", tmp_path)
-    executor = _node_process("hardware_executor", HW, tmp_path,
+    executor = _node_process("hardware_executor", HW, tmp_path, "armed_on_start:=false",
                              "confirm_each_rollout:=true", "confirm_timeout:=3.0")
+    rogue = Rogue(operator)
     try:
         operator.watched.append(executor)
         operator.wait_for_executor(executor, robot)
+        assert operator.spin_until(rogue.connected, 30)
+        assert len(_codes(executor, "arm")) == 1 and "DISARMED (not armed at start-up" in executor.output()
+        rogue.strike(operator)
         msg, _, _ = _request(PARAMS_2DOF, 0)
         operator.send(msg)
-        assert operator.spin_until(lambda: any("confirm roll-out 0/0" in p for p in operator.prompts), 10)
-        r = operator.result(0, timeout=10)
-        assert r.status == REFUSED and "confirmation" in r.message, r.message
+        r = operator.result(0)
+        assert r.status == REFUSED and "disarmed" in r.message, r.message
+        assert operator.spin_until(lambda: f"ignored a message on {EXE}/arm" in executor.output(), 10)
+        first_code = _codes(executor, "arm")[0]
+
+        # The operator arms; a roll-out waits for its go-ahead; the rogue's confirmations do nothing.
+        executor.type_line("arm 12345")  # wrong code
+        assert operator.spin_until(lambda: "wrong or missing code" in executor.output(), 10)
+        executor.type_line(f"arm {first_code}")
+        assert operator.spin_until(lambda: "ARMED: roll-outs move the robot" in executor.output(), 10)
+        msg, _, _ = _request(PARAMS_2DOF, 1)
+        operator.send(msg)
+        assert operator.spin_until(lambda: len(_codes(executor, "go")) == 1, 10), executor.output()
+        rogue.strike(operator, times=20)
+        r = operator.result(1, timeout=10)
+        assert r.status == REFUSED and "no go-ahead from the operator console" in r.message, r.message
         assert operator.trajectories == [] and _received(robot) == 0
 
-        msg, core, task = _request(PARAMS_2DOF, 1)
+        # The next roll-out: a code typed ahead (the last one) does not count; its own code does.
+        msg, core, task = _request(PARAMS_2DOF, 2)
         operator.send(msg)
-        assert operator.spin_until(lambda: any("confirm roll-out 0/1" in p for p in operator.prompts), 10)
-        operator.confirm_pub.publish(Empty())
-        r = operator.result(1, timeout=10)
+        assert operator.spin_until(lambda: len(_codes(executor, "go")) == 2, 10), executor.output()
+        old, new = _codes(executor, "go")
+        if old != new:
+            executor.type_line(f"go {old}")
+            assert operator.spin_until(lambda: executor.output().count("wrong or missing code") == 2, 10)
+        executor.type_line(f"go {new}")
+        r = operator.result(2, timeout=10)
         assert r.status == OK, r.message
         assert len(operator.trajectories) == 1
         _assert_close_to_simulation(r, run_rollout(task, core))
+
+        # The operator aborts; the rogue tries to re-arm and confirm at once (the attack that moved a robot
+        # 0.3 s after an abort): nothing moves.
+        operator.abort_pub.publish(Empty())
+        assert operator.spin_until(lambda: len(_codes(executor, "arm")) == 2, 10), executor.output()
+        rogue.strike(operator, times=20)
+        msg, _, _ = _request(PARAMS_2DOF, 3)
+        operator.send(msg)
+        rogue.strike(operator, times=20)
+        r = operator.result(3)
+        assert r.status == REFUSED and "disarmed" in r.message, r.message
+        executor.type_line(f"arm {first_code}")  # a used code is void
+        assert operator.spin_until(lambda: executor.output().count("wrong or missing code") >= 2, 10)
+        msg, _, _ = _request(PARAMS_2DOF, 4)
+        operator.send(msg)
+        r = operator.result(4)
+        assert r.status == REFUSED and "disarmed" in r.message, r.message
+        assert operator.spin_until(lambda: len(operator.trajectories) == 2, 5)  # the abort's hold
+        assert len(operator.trajectories[1].points) == 1 and _received(robot) == 2
+        # ... and the robot stayed where it was.
+        assert np.ptp(np.array([s[1] for s in operator.states[-50:]]), axis=0).max() < 1e-9
+
+        shown = [f"arm {c}" for c in _codes(executor, "arm")] + [f"go {c}" for c in _codes(executor, "go")]
+        assert len(shown) == 4 and all(text in executor.output() for text in shown)
+        leaked = [line for line in rogue.rosout if "type:" in line or any(text in line for text in shown)]
+        assert rogue.rosout and not leaked, leaked
     finally:
         _stop_all(executor, robot)
 
@@ -500,9 +606,15 @@ def test_cost_is_measured_and_tracking_error_stops(tmp_path, operator):
         assert r.status == FAILED and "tracking error of joint 'joint2'" in r.message, r.message
         assert operator.spin_until(lambda: len(operator.trajectories) == 2, 2)
         assert len(operator.trajectories[1].points) == 1  # the hold
+        _stop_all(executor)
 
         # A 2 s roll-out (peak ~1.4 rad/s, ~0.04 rad behind) runs; its cost is the lagging robot's.
         slow = {"n_dofs": 2, "duration": 2.0}
+        executor = _node_process("hardware_executor_slow", HW, tmp_path, _task_params(slow),
+                                 "tracking_tolerance:=0.1", "return_velocity:=2.0",
+                                 "return_min_duration:=0.3")
+        operator.watched[:] = [executor]
+        operator.wait_for_executor(executor, robot)
         msg, core, task = _request(slow, 1, return_trajectory=True)
         operator.send(msg)
         r = operator.result(1)
@@ -527,4 +639,61 @@ def test_cost_is_measured_and_tracking_error_stops(tmp_path, operator):
         np.testing.assert_allclose(np.asarray(r.state_costs)[1:-1], task.cost(states).state_costs[1:-1],
                                    rtol=1e-9, atol=1e-9)
     finally:
+        _stop_all(executor, robot)
+
+
+VIAPOINT = REPO / "pi2_ros" / "config" / "viapoint.yaml"
+
+
+def test_a_learner_trains_through_the_hardware_executor_and_records_its_bag(tmp_path, operator):
+    """Learning on a robot, end to end: the fake robot, the executor from the shipped file (armed by its
+    operator at the console), the learner from the shipped viapoint.yaml with 2 DOFs and sigma [10, 30],
+    recording a bag. The return move is made quick (4 rad/s) so that the test takes seconds, but a batch
+    still takes several times the learner's rollout_timeout (3 s) on the robot, one roll-out after another:
+    the learner times each roll-out from its start there, so nothing times out or is reissued."""
+    from rosprocs import node_argv
+
+    from pi2_ros.recording.run import load_run
+
+    robot = _node_process("fake_robot", "pi2_ros.fake_robot", tmp_path)
+    executor = _node_process("hardware_executor", HW, tmp_path, "armed_on_start:=false",
+                             "return_velocity:=4.0", "return_min_duration:=0.3")
+    bag = tmp_path / "bag"
+    learner = None
+    try:
+        operator.watched.append(executor)
+        operator.wait_for_executor(executor, robot)
+        assert operator.spin_until(lambda: _codes(executor, "arm"), 10), executor.output()
+        executor.type_line(f"arm {_codes(executor, 'arm')[0]}")
+        assert operator.spin_until(lambda: "ARMED: roll-outs move the robot" in executor.output(), 10)
+        overrides = tmp_path / "learner.yaml"
+        overrides.write_text(json.dumps({"pi2_learner": {"ros__parameters": {
+            "task_params": json.dumps(PARAMS_2DOF), "sigma": [10.0, 30.0], "n_updates": 3, "n_rollouts": 4,
+            "n_reuse": 2, "rollout_timeout": 3.0, "bag": str(bag), "run_id": f"{RUN_ID}_learn",
+        }}}))
+        argv = node_argv("learner", ["--params-file", str(VIAPOINT), "--params-file", str(overrides)])
+        learner = NodeProcess("learner", argv, log_path=tmp_path / "learner.log", env=ENV)
+        operator.watched.append(learner)
+        assert learner.wait(timeout=240) == 0, learner.output() + executor.output()
+        out = learner.output()
+        assert "runs one roll-out at a time" in out and "0 reissued" in out, out
+
+        run = load_run(bag)
+        assert run.config.task_params == PARAMS_2DOF and list(run.config.exploration.sigma) == [10.0, 30.0]
+        assert [u.update for u in run.updates] == [0, 1, 2]
+        assert all(np.isfinite(u.noiseless_cost) for u in run.updates)
+        accepted = run.accepted()
+        assert len(accepted) >= 4 + 2 + 2
+        for _, result in accepted.values():
+            assert result.executor_id == EXECUTOR_ID
+            assert "hw_max_tracking_error" in result.measurement_names
+        # From its receipt to its result (queue included) a roll-out waited longer than the learner's
+        # rollout_timeout from the send would have allowed.
+        assert max(result.execution_time for _, result in accepted.values()) > 3.0
+        info = subprocess.run([str(Path(sys.executable).parent / "pi2"), "bag", "info", str(bag)],
+                              capture_output=True, text=True, timeout=120)
+        assert info.returncode == 0 and "viapoint" in info.stdout, info.stdout + info.stderr
+    finally:
+        if learner is not None:
+            learner.stop()
         _stop_all(executor, robot)

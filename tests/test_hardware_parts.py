@@ -3,6 +3,7 @@ the safety state machine, and the via-point task's cost from measured joint stat
 
 from __future__ import annotations
 
+import io
 import threading
 
 import numpy as np
@@ -125,21 +126,56 @@ def test_joint_state_buffer_orders_checks_and_windows():
     assert buf.latest()[0] == 10.5
 
 
-def test_safety_abort_always_wins_and_confirmation_does_not_carry_over():
-    s = Safety(armed=False)
-    assert s.begin() is None and "armed_on_start" in s.disarm_reason
-    assert s.arm() and not s.arm()  # armed now; a second arm changes nothing
+def test_safety_abort_always_wins_and_codes_are_good_once():
+    codes = iter(["1111", "2222", "3333", "4444", "5555", "6666"])
+    s = Safety(armed=False, draw=lambda: next(codes))
+    assert s.begin() is None and "armed_on_start" in s.disarm_reason and s.arm_code == "1111"
+    assert not s.arm("") and not s.arm("2222") and not s.armed  # only the code shown arms
+    assert s.arm("1111") and s.arm_code is None
+    assert not s.arm("1111")  # already armed; and the code is used up
     ticket = s.begin()
     assert ticket is not None and s.aborted(ticket) is None
-    s.abort("abort on /pi2/abort")
-    assert s.arm()  # re-armed at once: the roll-out that was in flight stays aborted
+    assert s.abort("abort on /pi2/abort") == "2222" and s.arm_code == "2222"
+    assert not s.arm("1111")  # an earlier code is void
+    assert s.arm("2222")  # armed again at once: the roll-out that was in flight stays aborted
     assert s.aborted(ticket) == "abort on /pi2/abort"
     assert s.aborted(s.begin()) is None
-    # A go-ahead while nothing waits is dropped, not kept for the next roll-out.
-    assert not s.confirm()
+
+
+def test_safety_go_ahead_needs_the_roll_outs_own_code_and_never_carries_over():
+    codes = iter(["1111", "2222", "3333", "4444"])
+    s = Safety(armed=True, draw=lambda: next(codes))
+    assert not s.confirm("1111") and not s.waiting_for_confirmation  # nothing waits: dropped
     ticket = s.begin()
-    assert s.await_confirmation(ticket, 0.05) == "timeout"
-    threading.Timer(0.05, s.confirm).start()
+    assert s.request_confirmation() == "1111" and s.waiting_for_confirmation
+    assert s.await_confirmation(ticket, 0.05) == "timeout" and not s.waiting_for_confirmation
+    assert s.request_confirmation() == "2222"
+    assert not s.confirm("1111")  # the last roll-out's code, typed ahead
+    threading.Timer(0.05, s.confirm, args=("2222",)).start()
     assert s.await_confirmation(ticket, 10.0) == "confirmed"
+    assert not s.confirm("2222")  # used
+    s.request_confirmation()
     threading.Timer(0.05, s.abort, args=("stop",)).start()
     assert s.await_confirmation(ticket, 10.0) == "aborted" and s.begin() is None
+
+
+def test_console_commands():
+    from pi2_ros.executors.hardware.console import OperatorConsole
+
+    s = Safety(armed=False, draw=iter(["1234", "5678", "9012"]).__next__)
+    aborted = []
+    console = OperatorConsole(s, lambda why: (aborted.append(why), s.abort(why)), lambda: "idle", "hw",
+                              inp=io.StringIO("status\narm 1234\n"), out=io.StringIO())
+    assert console.handle("") == ""
+    assert "wrong or missing code" in console.handle("arm") and "arm 1234" in console.handle("arm 9")
+    assert console.handle("arm 1234").startswith("ARMED") and console.handle("arm 1234") == "already armed"
+    assert console.handle("go 1") == "no roll-out is waiting for a go-ahead"
+    assert console.handle("abort") == "aborted" and aborted == ["abort typed at the operator console"]
+    assert not s.armed and s.arm_code == "5678"
+    assert console.handle("status") == "idle" and "commands:" in console.handle("hello")
+    out = io.StringIO()
+    closed = threading.Event()
+    console = OperatorConsole(Safety(armed=False, draw=lambda: "4321"), lambda why: None, lambda: "idle",
+                              "hw", inp=io.StringIO("arm 4321\n"), out=out, on_closed=closed.set)
+    console.start()
+    assert closed.wait(10) and "[hw] ARMED" in out.getvalue() and console.safety.armed

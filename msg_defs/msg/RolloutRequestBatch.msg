@@ -8,7 +8,7 @@
 #
 # Field order: every float64[] starts 4 bytes past an 8-byte boundary (msg_defs/README.md, "Byte layout").
 
-uint16 CONTRACT_VERSION=5
+uint16 CONTRACT_VERSION=6
 uint16 contract_version           # the requests' contract version (each request repeats it)
 float64[] theta                   # n_dofs * n_bases, row-major (dof, basis); empty: every request has its own
 pi2_msgs/DmpDefinition dmp        # n_dofs = 0: every request has its own

@@ -9,7 +9,8 @@
 
 hardware_executor:
   ros__parameters:
-    tasks: ["viapoint"]
+    task: viapoint
+    task_params: '{"n_dofs": 2}'        # JSON; requests for any other parameters are refused
     # DMP DOF i drives joint_names[i]; the controller's `joints` must include all of them.
     joint_names: ["joint1", "joint2"]
     position_min: [-0.5, -0.5]          # rad
@@ -29,10 +30,10 @@ hardware_executor:
     start_tolerance: 0.01               # rad
     start_velocity_tolerance: 0.05      # rad/s
     start_timeout: 5.0                  # s
-    confirm_each_rollout: false         # true: publish std_msgs/Empty on /hardware_executor/confirm each time
+    confirm_each_rollout: false         # true: type 'go CODE' at the executor's console before each roll-out
     confirm_timeout: 30.0               # s
-    abort_topic: /pi2/abort             # plus /hardware_executor/abort; re-arm on /hardware_executor/rearm
-    armed_on_start: true
+    abort_topic: /pi2/abort             # plus /hardware_executor/abort and 'abort' at the console
+    armed_on_start: false               # the operator types 'arm CODE' at the executor's console
     hold_time: 0.05                     # s
 
 fake_robot:

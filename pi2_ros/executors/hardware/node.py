@@ -5,10 +5,15 @@ It serves roll-out requests like the simulated executors (same request/result/he
 JointTrajectoryController, ``sensor_msgs/JointState`` in; the roll-out's steps are in :mod:`.rollout`, the
 limits in :mod:`.motion`, arming and aborts in :mod:`.safety`.
 
-Threading, deliberately: every ROS callback (requests, joint states, abort, confirm, re-arm, heartbeat) runs
-on the node's single-threaded executor and returns at once; the roll-outs run one at a time on a worker
-thread fed by a queue, which only waits on events and the joint-state buffer. So an abort is handled while a
-roll-out runs, and the hold is published from the abort callback itself, not by the worker.
+It obeys only its operator: it serves only requests addressed to its own executor id, for the one task
+(and task parameters) it was started with; it is armed, and a roll-out is given its go-ahead, only from its
+own terminal (:mod:`.console`); anyone may abort it.
+
+Threading, deliberately: every ROS callback (requests, joint states, abort, heartbeat) runs on the node's
+single-threaded executor and returns at once; the roll-outs run one at a time on a worker thread fed by a
+queue, which only waits on events and the joint-state buffer; the console reads the terminal on a thread of
+its own. So an abort is handled while a roll-out runs, and the hold is published from the abort callback
+itself, not by the worker.
 
 Wiring to a real robot, the parameters and a checklist: docs/hardware.md.
 """
@@ -16,6 +21,7 @@ Wiring to a real robot, the parameters and a checklist: docs/hardware.md.
 from __future__ import annotations
 
 import faulthandler
+import json
 import os
 import queue
 import signal
@@ -27,14 +33,15 @@ import numpy as np
 from builtin_interfaces.msg import Duration, Time
 from rclpy.duration import Duration as RclpyDuration
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Empty, String
+from std_msgs.msg import Empty
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from pi2_msgs.msg import ExecutorStatus, RolloutRequest
 from pi2_ros.contract import CONTRACT_VERSION, ContractError, accept_request, refused_result, result_to_msg
 from pi2_ros.core.task import RolloutResult, scores_joint_states
+from pi2_ros.executors.hardware.console import OperatorConsole
 from pi2_ros.executors.hardware.joint_states import JointStateBuffer
 from pi2_ros.executors.hardware.motion import JointLimits
 from pi2_ros.executors.hardware.rollout import Job, RolloutRunner
@@ -43,14 +50,16 @@ from pi2_ros.node_main import run_node
 from pi2_ros.parameters import Param, ParameterError, declare_all
 from pi2_ros.rollout_endpoint import RolloutEndpoint
 from pi2_ros.topics import STATUS, STATUS_QOS
-from pi2_sim.tasks import TASKS, TaskCache, make_task
+from pi2_sim.tasks import make_task
 
 __all__ = ["PARAMS", "HardwareExecutorNode", "main"]
 
 PARAMS = [
     Param("executor_id", "", "unique id of this executor; empty: <node name>_<host>_<pid>"),
     Param("heartbeat_period", 0.5, "seconds between two ExecutorStatus messages", low=0.01, high=60.0),
-    Param("tasks", ["viapoint"], "task names this executor runs (each must score measured joint states)"),
+    Param("task", "viapoint", "the task this executor runs (it must score measured joint states)"),
+    Param("task_params", '{"n_dofs": 2}', "the task's parameters (JSON object): requests for other "
+          "parameters are refused before anything is built for them"),
     Param("joint_names", ["joint1", "joint2"], "controller joints in DMP order: DOF i drives joint_names[i]"),
     Param("position_min", [-3.1, -3.1], "lower position limit per joint [rad]"),
     Param("position_max", [3.1, 3.1], "upper position limit per joint [rad]"),
@@ -80,12 +89,13 @@ PARAMS = [
           low=1e-6, high=10.0),
     Param("start_timeout", 5.0, "how long to wait after the return move for the start to be reached [s]",
           low=0.0, high=600.0),
-    Param("confirm_each_rollout", False, "wait for an operator's std_msgs/Empty on ~/confirm before each "
-          "roll-out"),
-    Param("confirm_timeout", 30.0, "refuse the roll-out when no confirmation arrives within this [s]",
+    Param("confirm_each_rollout", False, "before each roll-out, wait at its start for the operator to type "
+          "'go CODE' at the executor's console"),
+    Param("confirm_timeout", 30.0, "refuse the roll-out when no go-ahead comes within this [s]",
           low=0.0, high=86400.0),
     Param("abort_topic", "/pi2/abort", "std_msgs/Empty that aborts (besides ~/abort); empty: ~/abort only"),
-    Param("armed_on_start", True, "accept roll-outs at start-up; false: publish on ~/rearm first"),
+    Param("armed_on_start", False, "true: roll-outs move the robot as soon as the node runs; false: the "
+          "operator arms it at its console ('arm CODE')"),
     Param("hold_time", 0.05, "time_from_start of the hold-position point sent on abort or stop [s]",
           low=0.0, high=5.0),
 ]
@@ -96,8 +106,10 @@ COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=
 JOINT_STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                              reliability=ReliabilityPolicy.BEST_EFFORT)
 OPERATOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
-PROMPT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: Topics that arm or confirm a robot for whoever publishes on them; they are listened to only to say so.
+REFUSED_OPERATOR_TOPICS = ("~/arm", "~/rearm", "~/confirm")
+#: A request's task_params longer than this is refused unread.
+MAX_TASK_PARAMS = 4096
 
 
 def _ros_time(seconds: float) -> tuple[int, int]:
@@ -117,11 +129,7 @@ class HardwareExecutorNode(Node):
         except ValueError as exc:
             raise ParameterError(str(exc)) from exc
         self.joints = list(self.limits.joints)
-        self.tasks = list(p["tasks"])
-        for task in self.tasks:
-            if task not in TASKS or not scores_joint_states(type(make_task(task))):
-                raise ParameterError(f"parameter 'tasks': {task!r} cannot run on hardware: only tasks that "
-                                     "score measured joint states (Task.cost_from_joint_states) can")
+        self.task_name, self.task_params, self.task = self._task(p["task"], p["task_params"])
         self.executor_id = p["executor_id"] or f"{node_name}_{socket.gethostname()}_{os.getpid()}"
         self.heartbeat_period = p["heartbeat_period"]
         self.safety = Safety(armed=bool(p["armed_on_start"]))
@@ -129,14 +137,15 @@ class HardwareExecutorNode(Node):
         self._jobs: queue.Queue[Job] = queue.Queue()
         self._stop = threading.Event()
         self._busy = False
+        self._active: Job | None = None  # the roll-out the worker runs
+        self._duration = 0.0  # measured seconds per roll-out (exponential average of the OK ones)
         self._done = 0
-        self._task_for = TaskCache()
+        self._ignored = {"not addressed to this executor": 0, "operator topic": 0}  # counts, for the log
         self._seen: dict[str, bool | None] = {"states": None, "controller": None}
         self._stopping = False
 
         self._status = self.create_publisher(ExecutorStatus, STATUS, STATUS_QOS)
         self._command = self.create_publisher(JointTrajectory, p["trajectory_topic"], COMMAND_QOS)
-        self._prompt = self.create_publisher(String, "~/confirm_prompt", PROMPT_QOS)
         # Requests arrive single or batched; each result goes out alone when its movement is done.
         self._results = RolloutEndpoint(self, self._on_request)
         self.create_subscription(JointState, p["joint_states_topic"], self._on_joint_state, JOINT_STATE_QOS)
@@ -144,19 +153,41 @@ class HardwareExecutorNode(Node):
         if p["abort_topic"]:
             self.create_subscription(Empty, p["abort_topic"],
                                      lambda _m: self.abort(f"abort on {p['abort_topic']}"), OPERATOR_QOS)
-        self.create_subscription(Empty, "~/rearm", self._on_rearm, OPERATOR_QOS)
-        self.create_subscription(Empty, "~/confirm", self._on_confirm, OPERATOR_QOS)
-        self.runner = RolloutRunner(p, self.limits, self.states, self, self.safety,
-                                    lambda text: self._prompt.publish(String(data=text)), self.get_logger(),
-                                    self.get_fully_qualified_name())
-        self.create_timer(self.heartbeat_period, self._announce)
+        for topic in map(self.resolve_topic_name, REFUSED_OPERATOR_TOPICS):
+            self.create_subscription(Empty, topic, lambda _m, t=topic: self._refuse_operator_topic(t),
+                                     OPERATOR_QOS)
+        self.console = OperatorConsole(self.safety, self.abort, self._describe, node_name,
+                                       on_closed=self._console_closed)
+        self.runner = RolloutRunner(p, self.limits, self.states, self, self.safety, self.console.show,
+                                    self.get_logger(), self.get_fully_qualified_name())
+        self.create_timer(self.heartbeat_period, self._heartbeat)
         self._worker = threading.Thread(target=self._work, name="hardware_executor_worker", daemon=True)
         self._worker.start()
         self._announce()
         self.get_logger().info(
-            f"executor {self.executor_id} ready for tasks {self.tasks}: joints {self.joints}, commands on "
-            f"{p['trajectory_topic']}, states from {p['joint_states_topic']}, "
-            f"{'armed' if self.safety.armed else 'NOT armed (publish on ~/rearm)'}")
+            f"executor {self.executor_id} ready for task {self.task_name} {self.task_params}: joints "
+            f"{self.joints}, commands on {p['trajectory_topic']}, states from {p['joint_states_topic']}, "
+            f"{'ARMED' if self.safety.armed else 'not armed (arm it at this console)'}")
+        self.console.start()
+        self.console.arm_prompt()
+
+    @staticmethod
+    def _task(name: str, params_text: str) -> tuple[str, dict, object]:
+        """The one task this executor runs, built once from its own parameters."""
+        try:
+            params = json.loads(params_text)
+            if not isinstance(params, dict):
+                raise ValueError("not a JSON object")
+        except ValueError as exc:
+            raise ParameterError(f"parameter 'task_params' = {params_text!r}: {exc}") from exc
+        try:
+            task = make_task(name, params)
+        except ValueError as exc:
+            raise ParameterError(f"parameter 'task' / 'task_params': {exc}") from exc
+        if not scores_joint_states(task):
+            raise ParameterError(f"parameter 'task': {name!r} cannot run on hardware: only tasks that score "
+                                 "measured joint states (Task.cost_from_joint_states) can")
+        return name, params, task
 
     # --- the robot, as the roll-out runner sees it (rollout.Robot) ------------------------------------
 
@@ -195,15 +226,28 @@ class HardwareExecutorNode(Node):
 
     # --- callbacks (all return at once) ---------------------------------------------------------------
 
-    def _announce(self) -> None:
+    def _heartbeat(self) -> None:
         self._log_connections()
-        state = ExecutorStatus.STATE_BUSY if self._busy else ExecutorStatus.STATE_IDLE
-        self._status.publish(ExecutorStatus(
-            contract_version=CONTRACT_VERSION, executor_id=self.executor_id, tasks=self.tasks,
-            kind="hardware", host=socket.gethostname(), pid=os.getpid(), state=state,
+        self._announce()
+
+    def _announce(self) -> None:
+        """Publish the ExecutorStatus: periodically, and at once when a roll-out starts (from the worker)."""
+        active = self._active
+        m = ExecutorStatus(
+            contract_version=CONTRACT_VERSION, executor_id=self.executor_id, tasks=[self.task_name],
+            kind="hardware", host=socket.gethostname(), pid=os.getpid(),
+            state=ExecutorStatus.STATE_BUSY if self._busy else ExecutorStatus.STATE_IDLE,
             queued=self._jobs.qsize(), rollouts_done=self._done, heartbeat_period=self.heartbeat_period,
-            stamp=self.get_clock().now().to_msg(),
-        ))
+            stamp=self.get_clock().now().to_msg(), serial=True, expected_rollout_duration=self._duration,
+            awaiting_operator=self.safety.waiting_for_confirmation, armed=self.safety.armed,
+        )
+        if active is not None:
+            m.active_run_id = active.request.run_id
+            m.active_update, m.active_rollout = int(active.request.update), int(active.request.index)
+        try:
+            self._status.publish(m)
+        except Exception as exc:  # the context is shut down (Ctrl-C): nobody to tell
+            self.get_logger().error(f"could not publish the executor status: {exc!r}")
 
     def _log_connections(self) -> None:
         """Log when the controller and the joint states come and go (an operator's, and the tests', cue)."""
@@ -231,26 +275,64 @@ class HardwareExecutorNode(Node):
         """Stop at once: hold where the robot is, disarm, fail the roll-out in flight."""
         self.safety.abort(why)
         self.hold()
-        self.get_logger().error(f"ABORT ({why}): holding position; roll-outs refused until ~/rearm")
+        self.get_logger().error(f"ABORT ({why}): holding position; roll-outs refused until the operator "
+                                "arms the executor at its console")
+        self.console.arm_prompt()
 
-    def _on_rearm(self, _m: Empty) -> None:
-        was_disarmed = self.safety.arm()
-        self.get_logger().warning("re-armed: roll-outs accepted again" if was_disarmed
-                                  else "re-arm: already armed")
+    def _describe(self) -> str:
+        armed = "ARMED" if self.safety.armed else f"DISARMED ({self.safety.disarm_reason})"
+        states = self.states.problem(self.now(), time.monotonic(), self.p["joint_state_timeout"]) or "ok"
+        return (f"{armed}; {'busy' if self._busy else 'idle'}, {self._jobs.qsize()} queued, {self._done} "
+                f"done; joint states: {states}")
 
-    def _on_confirm(self, _m: Empty) -> None:
-        if not self.safety.confirm():
-            self.get_logger().warning("confirmation ignored: no roll-out is waiting for one")
+    def _console_closed(self) -> None:
+        self.get_logger().warning("the operator console (standard input) is closed: this executor can no "
+                                  "longer be armed or given a go-ahead; run it in a terminal")
+
+    def _count_ignored(self, what: str, text: str) -> None:
+        """Log the first ignored message of a kind, then every 100th (a flood must not flood the log)."""
+        n = self._ignored[what] = self._ignored[what] + 1
+        if n == 1 or n % 100 == 0:
+            self.get_logger().warning(f"{text} ({n} so far)")
+
+    def _refuse_operator_topic(self, topic: str) -> None:
+        self._count_ignored("operator topic", f"ignored a message on {topic}: anyone on the ROS domain can "
+                            "publish there; this executor is armed and confirmed only at its own console")
+
+    def _precheck(self, m: RolloutRequest) -> str | None:
+        """Why a request addressed here cannot be this executor's task, judged on the message's own small
+        fields before anything is decoded or built for it (None: go on)."""
+        if m.task != self.task_name:
+            return f"this executor runs task {self.task_name!r}, not {m.task[:64]!r}"
+        if len(m.task_params) > MAX_TASK_PARAMS:
+            return f"task_params of {len(m.task_params)} characters (this executor takes {MAX_TASK_PARAMS})"
+        try:
+            params = json.loads(m.task_params or "{}")
+        except ValueError:
+            params = None
+        if params != self.task_params:
+            return (f"this executor runs {self.task_name} with task_params {json.dumps(self.task_params)}, "
+                    f"not {m.task_params[:200]}")
+        cfg = self.task.dmp_config
+        if (m.dmp.n_dofs, m.dmp.n_bases) != (cfg.n_dofs, cfg.n_bases) or cfg.n_dofs != len(self.joints):
+            return (f"the DMP has {m.dmp.n_dofs} DOFs x {m.dmp.n_bases} bases; this executor drives "
+                    f"{len(self.joints)} joints {self.joints} with the task's {cfg.n_dofs} x {cfg.n_bases}")
+        return None
 
     def _on_request(self, m: RolloutRequest) -> None:
         """Queue a request meant for this executor (its result is published when it has run)."""
-        if m.executor_id and m.executor_id != self.executor_id:
+        if m.executor_id != self.executor_id:
+            if not m.executor_id:  # "any executor": never a robot
+                self._count_ignored("not addressed to this executor", "ignored roll-out requests addressed "
+                                    "to any executor: a robot serves only requests addressed to "
+                                    f"{self.executor_id!r}")
+            return
+        problem = self._precheck(m)
+        if problem is not None:
+            self._refuse(m, problem)
             return
         try:
-            request, context, task = accept_request(m, self.tasks, self._task_for)
-            if context.dmp.config.n_dofs != len(self.joints):
-                raise ContractError(f"the DMP has {context.dmp.config.n_dofs} DOFs but this executor drives "
-                                    f"{len(self.joints)} joints {self.joints}")
+            request, context, task = accept_request(m, [self.task_name], lambda _name, _params: self.task)
         except ContractError as exc:
             self._refuse(m, str(exc))
             return
@@ -270,6 +352,9 @@ class HardwareExecutorNode(Node):
             except queue.Empty:
                 continue
             self._busy = True
+            self._active = job
+            self._announce()  # "started": the learner times this roll-out from now
+            started = time.monotonic()
             try:
                 result = self.runner.run(job)
             except Exception as exc:  # never let the worker die: report and carry on
@@ -280,6 +365,10 @@ class HardwareExecutorNode(Node):
                                        f"executor error: {type(exc).__name__}: {exc}")
             finally:
                 self._busy = False
+                self._active = None
+            if result.ok:
+                took = time.monotonic() - started
+                self._duration = took if self._duration == 0.0 else 0.7 * self._duration + 0.3 * took
             self._finish(job, result)
 
     def _finish(self, job: Job, result: RolloutResult) -> None:
@@ -338,8 +427,8 @@ class HardwareExecutorNode(Node):
 DESCRIPTION = (
     "Executor node for a real robot: integrates each roll-out's DMP, checks the joint limits, streams it as "
     "trajectory_msgs/JointTrajectory to a ros2_control JointTrajectoryController, scores the measured "
-    "sensor_msgs/JointState. Operator topics: ~/abort, ~/rearm, ~/confirm (std_msgs/Empty), ~/confirm_prompt "
-    "(std_msgs/String). See docs/hardware.md."
+    "sensor_msgs/JointState. Abort: std_msgs/Empty on ~/abort or abort_topic, or 'abort' at this console; "
+    "armed ('arm CODE') and given go-aheads ('go CODE') only at this console. See docs/hardware.md."
 )
 
 

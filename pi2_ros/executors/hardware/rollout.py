@@ -83,7 +83,7 @@ class RolloutRunner:
         p: the node's parameters by name (docs/hardware.md).
         limits: joints and their limits; states: the measured joint states.
         robot: the robot interface; safety: arming, aborts, confirmations.
-        prompt: shows the operator what waits for confirmation ("" when nothing does).
+        prompt: shows the operator a line on the executor's console (the go codes go there only).
         log: a logger with info / warning / error.
         where: the executor's fully qualified node name (named in the operator's instructions).
     """
@@ -218,19 +218,18 @@ class RolloutRunner:
     def _await_confirmation(self, ticket: Ticket, job: Job) -> None:
         timeout = self.p["confirm_timeout"]
         r = job.request
-        text = (f"confirm roll-out {r.update}/{r.index} of run {r.run_id!r} (task {job.task_name}): publish "
-                f"std_msgs/Empty on {self.where}/confirm within {timeout} s")
-        self.prompt(text)
-        self.log.warning(text)
-        try:
-            outcome = self.safety.await_confirmation(ticket, timeout)
-        finally:
-            self.prompt("")
+        code = self.safety.request_confirmation()
+        self.log.warning(f"roll-out {job.tag} waits for the operator's go-ahead at the executor's console "
+                         f"(confirm_timeout {timeout} s)")
+        self.prompt(f"roll-out {r.update}/{r.index} of run {r.run_id!r} (task {job.task_name}) is ready at "
+                    f"its start. Watch the robot, then type:  go {code}   (within {timeout:g} s; 'abort' "
+                    "stops)")
+        outcome = self.safety.await_confirmation(ticket, timeout)
         if outcome == "aborted":
             self._check_abort(ticket, "while waiting for confirmation")
         if outcome == "timeout":
-            raise Refused(f"no operator confirmation on {self.where}/confirm within confirm_timeout "
-                          f"{timeout} s")
+            self.prompt(f"no go-ahead within {timeout:g} s: roll-out {r.update}/{r.index} refused")
+            raise Refused(f"no go-ahead from the operator console within confirm_timeout {timeout} s")
 
     # --- one roll-out ------------------------------------------------------------------------------
 
@@ -241,8 +240,8 @@ class RolloutRunner:
         ticket = self.safety.begin()
         if ticket is None:
             return RolloutResult(**ids, status="refused", message=(
-                f"executor is disarmed ({self.safety.disarm_reason}): publish std_msgs/Empty on "
-                f"{self.where}/rearm to accept roll-outs again"))
+                f"executor is disarmed ({self.safety.disarm_reason}): the operator arms it at the "
+                f"console of {self.where}"))
         try:
             fine, k, t0, worst, start_error = self._execute(ticket, job)
         except Refused as exc:
