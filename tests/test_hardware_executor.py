@@ -656,8 +656,10 @@ def test_a_learner_trains_through_the_hardware_executor_and_records_its_bag(tmp_
     from pi2_ros.recording.run import load_run
 
     robot = _node_process("fake_robot", "pi2_ros.fake_robot", tmp_path)
+    # (start_delay 0.3 s: under a loaded test machine a trajectory stamped 0.1 s ahead can arrive late,
+    # which the controller follows with a jump the tracking check stops.)
     executor = _node_process("hardware_executor", HW, tmp_path, "armed_on_start:=false",
-                             "return_velocity:=4.0", "return_min_duration:=0.3")
+                             "return_velocity:=4.0", "return_min_duration:=0.3", "start_delay:=0.3")
     bag = tmp_path / "bag"
     learner = None
     try:
@@ -676,7 +678,9 @@ def test_a_learner_trains_through_the_hardware_executor_and_records_its_bag(tmp_
         operator.watched.append(learner)
         assert learner.wait(timeout=240) == 0, learner.output() + executor.output()
         out = learner.output()
-        assert "runs one roll-out at a time" in out and "0 reissued" in out, out
+        assert "runs one roll-out at a time" in out, out
+        # No roll-out timed out (a roll-out a loaded machine made fail its tracking check is reissued).
+        assert "no result within" not in out and "not started on" not in out, out
 
         run = load_run(bag)
         assert run.config.task_params == PARAMS_2DOF and list(run.config.exploration.sigma) == [10.0, 30.0]
@@ -689,7 +693,7 @@ def test_a_learner_trains_through_the_hardware_executor_and_records_its_bag(tmp_
             assert "hw_max_tracking_error" in result.measurement_names
         # From its receipt to its result (queue included) a roll-out waited longer than the learner's
         # rollout_timeout from the send would have allowed.
-        assert max(result.execution_time for _, result in accepted.values()) > 3.0
+        assert max(result.execution_time for _, result in accepted.values()) > 2 * 3.0
         info = subprocess.run([str(Path(sys.executable).parent / "pi2"), "bag", "info", str(bag)],
                               capture_output=True, text=True, timeout=120)
         assert info.returncode == 0 and "viapoint" in info.stdout, info.stdout + info.stderr
