@@ -542,8 +542,11 @@ def test_only_the_operator_at_the_console_arms_and_gives_the_go_ahead(tmp_path, 
 
 
 def test_missing_stale_and_incomplete_joint_states_are_refused(tmp_path, operator):
-    executor = _node_process("hardware_executor", HW, tmp_path,
-                             "joint_state_timeout:=0.3")
+    """Joint states that are missing, stale, incomplete or stamped in the past are waited for up to
+    start_timeout (nothing moves meanwhile), then refused with the reason; states that become usable in
+    that time let the roll-out go on."""
+    executor = _node_process("hardware_executor", HW, tmp_path, "joint_state_timeout:=0.3",
+                             "start_timeout:=1.0")
     try:
         operator.watched.append(executor)
         operator.wait_for_executor(executor)
@@ -554,16 +557,26 @@ def test_missing_stale_and_incomplete_joint_states_are_refused(tmp_path, operato
         r = operator.result(0)
         assert r.status == REFUSED and "no joint states received on /joint_states" in r.message, r.message
 
-        def publish(names, seconds, stamp_age=0.0):
-            end = time.monotonic() + seconds
-            while time.monotonic() < end:
-                m = JointState(name=names, position=[0.0] * len(names), velocity=[0.0] * len(names))
-                ns = operator.node.get_clock().now().nanoseconds - round(stamp_age * 1e9)
-                m.header.stamp.sec, m.header.stamp.nanosec = ns // 10**9, ns % 10**9
-                operator.state_pub.publish(m)
-                operator.spin_for(0.01)
+        def publish_once(names, stamp_age=0.0):
+            m = JointState(name=names, position=[0.0] * len(names), velocity=[0.0] * len(names))
+            ns = operator.node.get_clock().now().nanoseconds - round(stamp_age * 1e9)
+            m.header.stamp.sec, m.header.stamp.nanosec = ns // 10**9, ns % 10**9
+            operator.state_pub.publish(m)
 
-        publish(["joint1", "joint2"], 0.3)
+        def publish_until_answered(rollout, names, stamp_age=0.0):
+            """Publish these joint states every 10 ms until the roll-out is answered; its answer."""
+            deadline = time.monotonic() + 30
+            while time.monotonic() < deadline:
+                publish_once(names, stamp_age)
+                found = [m for m in operator.results if m.rollout == rollout]
+                if found:
+                    return found[0]
+                operator.spin_for(0.01)
+            raise AssertionError(f"no result for roll-out {rollout}\n{executor.output()}")
+
+        for _ in range(30):
+            publish_once(["joint1", "joint2"])
+            operator.spin_for(0.01)
         operator.spin_for(0.5)  # deliberately longer than joint_state_timeout: the states go stale
         msg, _, _ = _request(PARAMS_2DOF, 1)
         operator.send(msg)
@@ -571,18 +584,14 @@ def test_missing_stale_and_incomplete_joint_states_are_refused(tmp_path, operato
         assert r.status == REFUSED and "stale" in r.message, r.message
 
         msg, _, _ = _request(PARAMS_2DOF, 2)
-        publish(["joint1"], 0.2)
         operator.send(msg)
-        publish(["joint1"], 0.3)
-        r = operator.result(2)
+        r = publish_until_answered(2, ["joint1"])
         assert r.status == REFUSED and "lack configured joint(s) ['joint2']" in r.message, r.message
 
         # Arriving now, but measured 1 s ago (a lagging driver, or clocks apart): stale too.
         msg, _, _ = _request(PARAMS_2DOF, 3)
-        publish(["joint1", "joint2"], 0.2, stamp_age=1.0)
         operator.send(msg)
-        publish(["joint1", "joint2"], 0.3, stamp_age=1.0)
-        r = operator.result(3)
+        r = publish_until_answered(3, ["joint1", "joint2"], stamp_age=1.0)
         assert r.status == REFUSED and "s old by its stamp" in r.message, r.message
         assert operator.trajectories == []
     finally:

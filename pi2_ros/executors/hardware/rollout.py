@@ -102,11 +102,19 @@ class RolloutRunner:
 
     # --- checks ------------------------------------------------------------------------------------
 
-    def joint_state_problem(self) -> None:
-        """Raise Refused when the joint states cannot be used now."""
-        problem = self.states.problem(self.robot.now(), time.monotonic(), self.p["joint_state_timeout"])
-        if problem is not None:
-            raise Refused(problem)
+    def _joint_state_problem(self) -> str | None:
+        return self.states.problem(self.robot.now(), time.monotonic(), self.p["joint_state_timeout"])
+
+    def _await_joint_states(self, ticket: Ticket) -> None:
+        """Wait (up to ``start_timeout``, nothing moving) until the joint states are usable; Refused with the
+        reason if they do not become so. A driver that drops out for a moment, or a node starved of the CPU
+        for a moment, costs a pause, not a refused roll-out."""
+        deadline = time.monotonic() + self.p["start_timeout"]
+        while (problem := self._joint_state_problem()) is not None:
+            self._check_abort(ticket, "while waiting for usable joint states")
+            if time.monotonic() > deadline:
+                raise Refused(problem)
+            time.sleep(0.01)
 
     def _controller_problem(self) -> None:
         deadline = time.monotonic() + 2.0  # discovery of a controller that just started
@@ -163,7 +171,7 @@ class RolloutRunner:
                     return t0, worst
                 if now > end + p["joint_state_timeout"]:
                     self.robot.hold()
-                    raise Failed(f"no joint state stamped after the end of the {what}")
+                    raise Failed(f"no joint state stamped after the end of {what}")
         finally:
             self.moving = False
 
@@ -173,7 +181,7 @@ class RolloutRunner:
         deadline = time.monotonic() + p["start_timeout"]
         while (speed := self.states.speed()) > p["start_velocity_tolerance"]:
             self._check_abort(ticket, "while waiting for the robot to stop")
-            self.joint_state_problem()
+            self._await_joint_states(ticket)
             if time.monotonic() > deadline:
                 raise Refused(f"the robot did not come to rest within start_timeout {p['start_timeout']} s "
                               f"(speed {speed:.4f} rad/s > start_velocity_tolerance "
@@ -203,7 +211,7 @@ class RolloutRunner:
         deadline = time.monotonic() + p["start_timeout"]
         while True:
             self._check_abort(ticket, "while settling at the start")
-            self.joint_state_problem()
+            self._await_joint_states(ticket)
             err = np.abs(self.states.latest()[1] - start)
             speed = self.states.speed()
             if err.max() <= p["start_tolerance"] and speed <= p["start_velocity_tolerance"]:
@@ -260,14 +268,14 @@ class RolloutRunner:
             raise Refused("trajectory outside the joint limits, nothing sent: "
                           + "; ".join(str(v) for v in violations))
         # 2. The robot must be observable and commandable.
-        self.joint_state_problem()
+        self._await_joint_states(ticket)
         self._controller_problem()
         # 3. Return to start, 4. operator, 5. fresh states once more right before the roll-out.
         self._return_to_start(ticket, job.start)
         if p["confirm_each_rollout"]:
             self._await_confirmation(ticket, job)
             self._return_to_start(ticket, job.start)
-        self.joint_state_problem()
+        self._await_joint_states(ticket)
         self._check_abort(ticket, "before the roll-out started")
         start_error = float(np.max(np.abs(self.states.latest()[1] - job.start)))
         # Record at least 1.5 DMP steps past the end: the cost needs the sample at t_N = T + dt.
