@@ -11,7 +11,9 @@ the order received, each start announced in ``active_*``) has its roll-outs time
 - a roll-out still queued there has ``rollout_timeout`` for itself and for each roll-out of this learner
   queued ahead of it, counted from the executor's latest sign of progress (a start, a result, an operator
   wait) or from its send, whichever is later: an executor that stops making progress is left after that
-  bound, one that works through a long queue is not.
+  bound, one that works through a long queue is not. That deadline only ever moves later: a roll-out
+  ahead of it that is reissued (and so leaves the queue, while the robot may still be running it) does
+  not bring it forward.
 
 Every other executor's roll-outs have ``rollout_timeout`` from their send. Plain Python, no ROS: the pool
 feeds it what arrives (:meth:`RolloutDeadlines.status`, :meth:`sent`, :meth:`progress`, :meth:`done`) and
@@ -40,6 +42,7 @@ class _Rollout:
     executor: str
     sent: float
     started: float | None = None
+    queued_until: float = float("-inf")  # the latest queue deadline given (it never moves earlier)
 
 
 class RolloutDeadlines:
@@ -90,6 +93,7 @@ class RolloutDeadlines:
         self.done(key)
         self._rollouts[key] = _Rollout(executor_id, now)
         self._executor(executor_id).queue.append(key)
+        self.deadline(key)  # its queue deadline as of now
 
     def progress(self, executor_id: str, now: float) -> None:
         """A result from ``executor_id`` arrived at ``now``."""
@@ -112,7 +116,8 @@ class RolloutDeadlines:
         if r.started is not None:
             return r.started + self.rollout_timeout
         ahead = e.queue.index(key)
-        return max(r.sent, e.progress) + (ahead + 1) * self.rollout_timeout
+        r.queued_until = max(r.queued_until, max(r.sent, e.progress) + (ahead + 1) * self.rollout_timeout)
+        return r.queued_until
 
     def expired(self, now: float) -> list[tuple[Hashable, str]]:
         """The pending roll-outs past their deadline at ``now``, each with the reason to give."""
@@ -126,7 +131,7 @@ class RolloutDeadlines:
             elif r.started is not None:
                 why = f"no result within {self.rollout_timeout:.1f} s of its start on {r.executor}"
             else:
-                why = (f"not started on {r.executor} within {self.rollout_timeout:.1f} s for each of the "
-                       f"{e.queue.index(key) + 1} roll-out(s) queued up to it")
+                why = (f"not started on {r.executor} by its queue deadline ({self.rollout_timeout:.1f} s for "
+                       "each roll-out queued up to it, from the executor's latest progress)")
             out.append((key, why))
         return out

@@ -652,14 +652,16 @@ def test_cost_is_measured_and_tracking_error_stops(tmp_path, operator):
 
 
 VIAPOINT = REPO / "pi2_ros" / "config" / "viapoint.yaml"
+TIMEOUT = 5.0  # the learner's rollout_timeout in the test below [s]
 
 
 def test_a_learner_trains_through_the_hardware_executor_and_records_its_bag(tmp_path, operator):
     """Learning on a robot, end to end: the fake robot, the executor from the shipped file (armed by its
     operator at the console), the learner from the shipped viapoint.yaml with 2 DOFs and sigma [10, 30],
-    recording a bag. The return move is made quick (4 rad/s) so that the test takes seconds, but a batch
-    still takes several times the learner's rollout_timeout (3 s) on the robot, one roll-out after another:
-    the learner times each roll-out from its start there, so nothing times out or is reissued."""
+    recording a bag. The return move is made quick (4 rad/s) so that the test takes seconds (a roll-out
+    about 1.8 s), but a batch (5 roll-outs and the noiseless one) still takes about twice the learner's
+    rollout_timeout (5 s) on the robot, one roll-out after another: the learner times each roll-out from
+    its start there, so none times out."""
     from rosprocs import node_argv
 
     from pi2_ros.recording.run import load_run
@@ -679,8 +681,8 @@ def test_a_learner_trains_through_the_hardware_executor_and_records_its_bag(tmp_
         assert operator.spin_until(lambda: "ARMED: roll-outs move the robot" in executor.output(), 10)
         overrides = tmp_path / "learner.yaml"
         overrides.write_text(json.dumps({"pi2_learner": {"ros__parameters": {
-            "task_params": json.dumps(PARAMS_2DOF), "sigma": [10.0, 30.0], "n_updates": 3, "n_rollouts": 4,
-            "n_reuse": 2, "rollout_timeout": 3.0, "bag": str(bag), "run_id": f"{RUN_ID}_learn",
+            "task_params": json.dumps(PARAMS_2DOF), "sigma": [10.0, 30.0], "n_updates": 3, "n_rollouts": 5,
+            "n_reuse": 2, "rollout_timeout": TIMEOUT, "bag": str(bag), "run_id": f"{RUN_ID}_learn",
         }}}))
         argv = node_argv("learner", ["--params-file", str(VIAPOINT), "--params-file", str(overrides)])
         learner = NodeProcess("learner", argv, log_path=tmp_path / "learner.log", env=ENV)
@@ -696,13 +698,13 @@ def test_a_learner_trains_through_the_hardware_executor_and_records_its_bag(tmp_
         assert [u.update for u in run.updates] == [0, 1, 2]
         assert all(np.isfinite(u.noiseless_cost) for u in run.updates)
         accepted = run.accepted()
-        assert len(accepted) >= 4 + 2 + 2
+        assert len(accepted) >= 5 + 3 + 3
         for _, result in accepted.values():
             assert result.executor_id == EXECUTOR_ID
             assert "hw_max_tracking_error" in result.measurement_names
         # From its receipt to its result (queue included) a roll-out waited longer than the learner's
         # rollout_timeout from the send would have allowed.
-        assert max(result.execution_time for _, result in accepted.values()) > 2 * 3.0
+        assert max(result.execution_time for _, result in accepted.values()) > TIMEOUT
         info = subprocess.run([str(Path(sys.executable).parent / "pi2"), "bag", "info", str(bag)],
                               capture_output=True, text=True, timeout=120)
         assert info.returncode == 0 and "viapoint" in info.stdout, info.stdout + info.stderr

@@ -72,3 +72,15 @@ def test_waiting_for_the_operator_restarts_the_clock_and_a_reissue_replaces_the_
     d.done(ks[0])
     d.sent(("run", 1, 0), "robot", 37.0)
     assert d.deadline(("run", 1, 0)) == 37.0 + 10.0  # nothing of ours ahead of it any more
+
+
+def test_a_reissued_roll_out_ahead_does_not_bring_the_queue_deadlines_forward():
+    d = RolloutDeadlines(3.0)
+    ks = keys(4)
+    for k in ks:
+        d.sent(k, "robot", 0.0)
+    d.status("robot", 0.5, serial=True, active=ks[0])
+    before = {k: d.deadline(k) for k in ks[1:]}
+    assert [k for k, _ in d.expired(3.6)] == [ks[0]]  # the running one, slower than 3 s
+    d.sent(ks[0], "robot", 3.6)  # reissued to the same robot: to the back of its queue
+    assert {k: d.deadline(k) for k in ks[1:]} == before and d.expired(3.7) == []
