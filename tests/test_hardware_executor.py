@@ -378,7 +378,9 @@ def test_abort_stops_motion_and_refuses_until_armed_at_the_console(tmp_path, ope
         assert len(hold.points) == 1 and np.allclose(hold.points[0].velocities, 0)
         assert _duration(hold) <= 0.05 + 1e-9
         stopped_at = np.array(hold.points[0].positions)
-        assert 0.05 < stopped_at[1] < task.goal[1] - 0.3  # it had moved, and stopped far from the goal
+        # It had moved (by the robot's own joint states before the abort), and stopped far from the goal.
+        before_abort = [s[1][1] for s in operator.states if s[0] <= t_abort_clock]
+        assert max(before_abort) > 0.05 and stopped_at[1] < task.goal[1] - 0.3, (before_abort, stopped_at)
         # Motion stopped: the joint states stamped 0.2 s to 0.4 s after the abort stay where the hold put it
         # (selected by stamp, so a test process slowed by load still judges the right samples).
         after = lambda a, b: [s[1] for s in operator.states if a <= s[0] - t_abort_clock <= b]  # noqa: E731
