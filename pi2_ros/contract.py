@@ -57,7 +57,7 @@ class RequestContext:
     """What a roll-out request carries besides the core :class:`RolloutRequest`.
 
     Attributes:
-        task: task name (a key of :data:`pi2_sim.tasks.TASKS`).
+        task: task name (a registered task, :mod:`pi2_ros.tasks`).
         task_params: the task's parameters (JSON object).
         dmp: the DMP to integrate; start, goal: (n_dofs,) its start and goal.
         executor_id: the executor meant to run it ("" = any).

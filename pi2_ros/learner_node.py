@@ -1,6 +1,7 @@
 """The learner node: runs a PI2 training run over the executors in the ROS graph.
 
-It builds the run (:class:`~pi2_ros.run_config.RunConfig`) from its declared parameters, waits for
+It builds the run from its declared parameters (:func:`pi2_ros.config.resolve`: parameters left unset get
+the task's recommended settings for the updater), waits for
 ``min_executors`` executors, then runs the core learning loop with a :class:`~pi2_ros.executor_pool.
 RosExecutorPool` as its executor: roll-out requests out, cost streams back, PI2 updates in the core.
 Progress goes to the rclpy log, every update to ``/pi2/policy_updates``; with ``bag`` set every message is
@@ -9,10 +10,8 @@ recorded. The node exits when the run is over (0) or failed (1).
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import time
-import uuid
 from pathlib import Path
 from typing import Any
 
@@ -22,14 +21,22 @@ from rclpy.node import Node
 from rclpy.serialization import serialize_message
 
 from pi2_msgs.msg import PolicyUpdate, RunInfo
+from pi2_ros.config import (
+    DEFAULT_ALGORITHM,
+    DEFAULT_TASK,
+    SETTINGS,
+    RunConfig,
+    SettingError,
+    build_learner,
+    resolve,
+)
 from pi2_ros.contract import CONTRACT_VERSION, RequestContext
-from pi2_ros.core.exploration import ExplorationConfig
-from pi2_ros.core.learner import Callback, Learner, LearnerConfig, UpdateInfo
+from pi2_ros.core.learner import Callback, Learner, UpdateInfo
 from pi2_ros.core.updaters import UPDATERS
 from pi2_ros.executor_pool import ExecutorGone, RosExecutorPool
 from pi2_ros.node_main import run_node
-from pi2_ros.parameters import Param, ParameterError, declare_all
-from pi2_ros.run_config import RunConfig, build_learner
+from pi2_ros.parameters import Param, ParameterError, declare_all, set_values
+from pi2_ros.tasks import make_task, registered
 from pi2_ros.topics import (
     LATCHED_QOS,
     REQUEST_BATCHES,
@@ -40,29 +47,40 @@ from pi2_ros.topics import (
     UPDATES,
     UPDATES_QOS,
 )
-from pi2_sim.tasks import TASKS, make_task
 
+
+def _run_param(name: str, unset: Any, description: str, **limits: Any) -> Param:
+    """A run setting: left unset, the run gets :func:`pi2_ros.config.resolve`'s value."""
+    shown = {"task": repr(DEFAULT_TASK), "algorithm": repr(DEFAULT_ALGORITHM), "run_id": "a fresh id"}
+    return Param(name, unset, description, fallback=shown.get(name, repr(SETTINGS.get(name))), **limits)
+
+
+# Run settings (first block) are declared unset ("" / -1 / []): a value left unset is the one
+# pi2_ros.config.resolve() gives the run (the task's recommendation, else the generic default), not a second
+# default table. The node's own settings (second block) have their defaults here.
 PARAMS = [
-    Param("task", "viapoint", "task to learn", choices=tuple(sorted(TASKS))),
-    Param("task_params", "{}", 'task parameters as a JSON object, e.g. {"n_dofs": 10}'),
-    Param("run_id", "", "name of the run; empty: a fresh unique id"),
-    Param("seed", 0, "seed of the run's random generator (numpy PCG64)", low=0, high=2**62),
-    Param("algorithm", "pi2", "updater", choices=tuple(sorted(UPDATERS))),
-    Param("algorithm_params", "{}", "updater keyword parameters as a JSON object"),
-    Param("n_updates", 100, "parameter updates to run", low=0, high=1_000_000),
-    Param("n_rollouts", 10, "roll-outs K of the first update (of every update without reuse)",
-          low=1, high=100_000),
-    Param("n_reuse", 5, "best roll-outs kept for the next update (0: none)", low=0, high=100_000),
-    Param("n_new", 0, "new roll-outs per later update; 0: n_rollouts - n_reuse", low=0, high=100_000),
-    Param("exploration", "most_active", "noise model",
-          choices=("most_active", "gaussian", "gaussian_episodic")),
-    Param("sigma", [1.0], "exploration noise std [theta units]: one value for every DOF, or one per DOF",
-          low=0.0, high=1e12),
-    Param("schedule", "exponential", "noise annealing", choices=("constant", "exponential", "linear")),
-    Param("coupling", "", "exploration coupling of DOFs: empty = independent; a name the task offers "
-          "(dog: mirror, the left legs explore as the right ones)"),
-    Param("decay", 0.99, "per-update noise factor of the exponential schedule", low=0.0, high=1.0),
-    Param("floor", 0.0, "lowest noise factor of the annealing schedule", low=0.0, high=1.0),
+    _run_param("task", "", "task to learn, any installed one",
+               choices=tuple(sorted(registered()))),
+    _run_param("task_params", "", 'task parameters as a JSON object, e.g. {"n_dofs": 10}'),
+    _run_param("algorithm", "", "updater", choices=tuple(sorted(UPDATERS))),
+    _run_param("algorithm_params", "", "updater keyword parameters as a JSON object"),
+    _run_param("run_id", "", "name of the run; unset: a fresh unique id"),
+    _run_param("seed", -1, "seed of the run's random generator (numpy PCG64)", low=0, high=2**62),
+    _run_param("n_updates", -1, "parameter updates to run", low=0, high=1_000_000),
+    _run_param("n_rollouts", -1, "roll-outs K of the first update (of every update without reuse)",
+               low=1, high=100_000),
+    _run_param("n_reuse", -1, "best roll-outs kept for the next update (0: none)", low=0, high=100_000),
+    _run_param("n_new", -1, "new roll-outs per later update; 0: n_rollouts - n_reuse", low=0, high=100_000),
+    _run_param("exploration", "", "noise model", choices=("most_active", "gaussian", "gaussian_episodic")),
+    _run_param("sigma", [], "exploration noise std [theta units]: one value for every DOF, or one per DOF",
+               low=0.0, high=1e12),
+    _run_param("schedule", "", "noise annealing", choices=("constant", "exponential", "linear")),
+    _run_param("coupling", "", "exploration coupling of DOFs: a name the task offers (dog: mirror, the left "
+               "legs explore as the right ones); unset: every DOF explores on its own"),
+    _run_param("decay", -1.0, "per-update noise factor of the exponential schedule", low=0.0, high=1.0),
+    _run_param("floor", -1.0, "lowest noise factor of the annealing schedule", low=0.0, high=1.0),
+    Param("return_trajectories", SETTINGS["return_trajectories"],
+          "ask executors for joint trajectories (recorded with the results)"),
     Param("min_executors", 1, "executors to wait for before starting", low=1, high=10_000),
     Param("executor_wait", 60.0, "seconds to wait for executors before failing", low=0.0, high=86_400.0),
     Param("rollout_timeout", 30.0, "seconds before a roll-out is reissued to another executor",
@@ -70,7 +88,6 @@ PARAMS = [
     Param("heartbeat_timeout", 3.0, "seconds of executor silence after which it counts as dead",
           low=0.01, high=3600.0),
     Param("max_attempts", 5, "attempts per roll-out before the run fails", low=1, high=1000),
-    Param("return_trajectories", False, "ask executors for joint trajectories (recorded with the results)"),
     Param("bag", "", "record every request, result and update to this new rosbag2 (MCAP) folder; empty: off"),
     Param("resume_from", "", "continue the run recorded in this bag (its configuration; recorded results "
           "answer the replayed roll-outs, then the live executors); empty: a new run"),
@@ -78,7 +95,7 @@ PARAMS = [
 
 
 def default_parameters() -> dict[str, Any]:
-    """The learner's parameters at their defaults, by name."""
+    """The learner's parameters as declared when none is given, by name."""
     return {p.name: p.default for p in PARAMS}
 
 
@@ -92,50 +109,20 @@ def _json_object(name: str, text: str) -> dict[str, Any]:
     return value
 
 
-def _sigma(values: list[float]) -> float | list[float]:
-    return float(values[0]) if len(values) == 1 else [float(v) for v in values]
-
-
 def run_config_from_parameters(p: dict[str, Any]) -> RunConfig:
-    """The RunConfig the declared parameters describe (raises ParameterError naming a bad one)."""
-    if p["n_reuse"] > p["n_rollouts"]:
-        raise ParameterError(
-            f"parameter 'n_reuse' = {p['n_reuse']} must not exceed n_rollouts = {p['n_rollouts']}"
-        )
-    if p["n_reuse"] == p["n_rollouts"] and p["n_new"] == 0:
-        raise ParameterError("parameter 'n_new' must be > 0 when n_reuse == n_rollouts (no new roll-outs)")
-    try:
-        learner = LearnerConfig(
-            n_updates=p["n_updates"], n_rollouts=p["n_rollouts"], n_reuse=p["n_reuse"],
-            n_new=p["n_new"] or None, run_id=p["run_id"] or f"run-{uuid.uuid4().hex[:12]}",
-            keep_trajectories=p["return_trajectories"],
-        )
-    except ValueError as exc:
-        raise ParameterError(f"roll-out budget (n_rollouts, n_reuse, n_new, n_updates): {exc}") from exc
-    task_params = _json_object("task_params", p["task_params"])
-    exploration = ExplorationConfig(kind=p["exploration"], sigma=_sigma(p["sigma"]), schedule=p["schedule"],
-                                    decay=p["decay"], floor=p["floor"], n_updates=p["n_updates"])
-    if p["coupling"]:
-        exploration = _couple(exploration, p["task"], task_params, p["coupling"])
-    return RunConfig(
-        task=p["task"], task_params=task_params,
-        algorithm=p["algorithm"], algorithm_params=_json_object("algorithm_params", p["algorithm_params"]),
-        exploration=exploration, learner=learner, seed=p["seed"],
-    )
+    """The run the declared parameters describe: those set, resolved (:func:`pi2_ros.config.resolve`).
 
-
-def _couple(exploration: ExplorationConfig, task_name: str, task_params: dict[str, Any],
-            name: str) -> ExplorationConfig:
-    """``exploration`` with the task's coupling ``name`` (the run configuration keeps the resolved lists)."""
+    Raises:
+        ParameterError: a parameter with a bad value, or a run that cannot be resolved (the text says why).
+    """
+    given = set_values(PARAMS, {k: v for k, v in p.items() if k in SETTINGS})
+    for name in ("task_params", "algorithm_params"):
+        if name in given:
+            given[name] = _json_object(name, given[name])
     try:
-        offered = make_task(task_name, task_params).exploration_couplings()
-    except ValueError as exc:
-        raise ParameterError(f"parameter 'task_params': {exc}") from exc
-    if name not in offered:
-        raise ParameterError(f"parameter 'coupling' = {name!r}: task {task_name!r} offers "
-                             f"{', '.join(sorted(offered)) or 'no couplings'}")
-    source, sign = offered[name]
-    return dataclasses.replace(exploration, coupled_to=list(source), coupling_sign=list(sign))
+        return resolve(p.get("task") or None, p.get("algorithm") or None, given)
+    except SettingError as exc:
+        raise ParameterError(f"parameter '{exc.setting}': {exc}") from exc
 
 
 _KIND_TOPICS = {"request": REQUESTS, "result": RESULTS, "request_batch": REQUEST_BATCHES,
@@ -313,7 +300,10 @@ class LearnerNode(Node):
         return 0
 
 
-DESCRIPTION = "PI2 learner: publishes DMP parameter samples, collects roll-out costs, applies PI2 updates."
+DESCRIPTION = (
+    "PI2 learner: publishes DMP parameter samples, collects roll-out costs, applies PI2 updates.\n"
+    "A run setting left unset is resolved: the task's recommendation for the updater and DOF count, else "
+    "the default shown.")
 
 
 def main() -> int:

@@ -8,7 +8,7 @@ subscribers acknowledged everything.
 
 ``--rerun`` executes the recorded parameter samples again, in process: each accepted roll-out's request
 (theta + noise, task seed) is rebuilt by the contract, run on the task from the registry
-(:func:`pi2_sim.tasks.make_task` + :func:`pi2_ros.core.task.run_rollout`), and its state and terminal costs
+(:func:`pi2_ros.tasks.make_task` + :func:`pi2_ros.core.task.run_rollout`), and its state and terminal costs
 are compared bit for bit with the recorded result. The simulators are deterministic: all must match. Exit
 code 0 if they do, 1 otherwise.
 """
@@ -46,10 +46,10 @@ def rerun(path: str, out: Any = None, quiet: bool = False) -> tuple[int, int]:
 
     from pi2_ros.contract import ContractError, request_from_msg
     from pi2_ros.core.task import run_rollout
+    from pi2_ros.config import RunConfig
     from pi2_ros.recording.reader import BagError
     from pi2_ros.recording.run import check_config, load_run
-    from pi2_ros.run_config import RunConfig
-    from pi2_sim.tasks import make_task
+    from pi2_ros.tasks import make_task
 
     run = load_run(path, topics=("/pi2/rollout_requests", "/pi2/rollout_results"))
     accepted = run.accepted()

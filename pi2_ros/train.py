@@ -1,8 +1,10 @@
 """``pi2 train``: the project's launcher (``ros2 launch`` is not installable from PyPI).
 
-Starts N executor processes and one learner process through the same ``ros2 run`` entry points a user
-would start by hand (resolved on the ament prefix), passes the learner's progress through, and stops every
-process it started, by its own process group, when the learner ends or on Ctrl-C. Exits with the
+Starts N executor processes (``pi2_ros executor`` with the run's task) and one learner process through the
+same ``ros2 run`` entry points a user would start by hand (resolved on the ament prefix), hands the learner
+only the parameters the user gave (a params file, then the options: the learner resolves the rest itself,
+as under ``ros2 run``), passes its progress through, and stops every process it started, by its own
+process group, when the learner ends or on Ctrl-C. Exits with the
 learner's exit code (non-zero if training failed). ``pi2_ros/launch/train.launch.py`` starts the same for
 users with a full ROS 2 install.
 """
@@ -21,22 +23,22 @@ from typing import Any
 
 import yaml
 
-EXECUTORS = {"viapoint": ("pi2_sim", "arm_sim"), "dog": ("pi2_sim", "dog_sim")}
-CONFIG_DIR = Path(__file__).resolve().parent / "config"
-
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--task", choices=sorted(EXECUTORS), default="viapoint", help="task to learn")
-    parser.add_argument("--dofs", type=int, help="via-point arm: number of links (2, 10, 50, ...)")
+    parser.add_argument("--task", help="task to learn, any installed one (default: the params file's, else "
+                                       "viapoint)")
+    parser.add_argument("--task-params", metavar="JSON", help='task parameters, e.g. \'{"n_dofs": 10}\'')
+    parser.add_argument("--dofs", type=int, help="the task's n_dofs parameter (via-point arm: links)")
     parser.add_argument("--executors", type=int, default=1, help="executor processes to start (default 1)")
-    parser.add_argument("--updates", type=int, help="parameter updates (default: the task's params file)")
+    parser.add_argument("--updates", type=int, help="parameter updates (default: the task's recommendation)")
     parser.add_argument("--seed", type=int, help="random seed of the run")
     parser.add_argument("--algo", help="updater name (default pi2)")
-    parser.add_argument("--sigma", type=float,
-                        help="exploration noise std (default: the params file's; with --dofs, the via-point"
-                             " arm's recommended value for that many links)")
+    parser.add_argument("--sigma", type=float, nargs="+",
+                        help="exploration noise std: one for every DOF or one per DOF (default: the task's "
+                             "recommendation for the updater and DOF count)")
     parser.add_argument("--run-id", help="name of the run (default: a fresh id)")
-    parser.add_argument("--params-file", type=Path, help="learner parameters YAML (default: the task's)")
+    parser.add_argument("--params-file", type=Path,
+                        help="learner parameters YAML (ros2 run's --params-file; the options above win)")
     parser.add_argument("--bag", type=Path, help="record the run to this rosbag2 folder")
     parser.add_argument("--resume", type=Path, metavar="BAG",
                         help="continue the run recorded in BAG (its task and configuration; the other "
@@ -54,36 +56,43 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def learner_parameters(args: argparse.Namespace) -> dict[str, Any]:
-    """The learner's ROS parameters: the task's params file, then the command line's overrides."""
-    path = args.params_file or CONFIG_DIR / f"{args.task}.yaml"
-    try:
-        doc = yaml.safe_load(Path(path).read_text()) or {}
-        params = dict(doc["pi2_learner"]["ros__parameters"])
-    except (OSError, KeyError, TypeError, yaml.YAMLError) as exc:
-        raise SystemExit(f"pi2 train: cannot read learner parameters from {path}: {exc}") from exc
-    params["task"] = args.task
-    task_params = json.loads(params.get("task_params", "{}") or "{}")
-    if args.dofs is not None:
-        if args.task != "viapoint":
-            raise SystemExit("pi2 train: --dofs applies to the via-point task only")
-        task_params["n_dofs"] = args.dofs
-        if args.sigma is None:  # the params file's noise is for its own DOF count
-            from pi2_sim.viapoint import DEFAULT_FLOOR, recommended_pi2_noise, recommended_sigma
+    """The learner's ROS parameters: the params file's, then the command line's; only what the user set.
 
-            if (args.algo or params.get("algorithm", "pi2")) == "pi2":
-                params["sigma"], params["floor"] = recommended_pi2_noise(args.dofs)
-            else:  # the scale the other updaters' settings were tuned at (docs/updaters.md)
-                params["sigma"], params["floor"] = [recommended_sigma(args.dofs)], DEFAULT_FLOOR
-    params["task_params"] = json.dumps(task_params, sort_keys=True)
+    Everything left out is resolved by the learner node (:func:`pi2_ros.config.resolve`), exactly as for
+    ``ros2 run pi2_ros learner``.
+    """
+    from pi2_ros.learner_node import PARAMS
+
+    params: dict[str, Any] = {}
+    if args.params_file is not None:
+        try:
+            doc = yaml.safe_load(Path(args.params_file).read_text()) or {}
+            params = dict(doc["pi2_learner"]["ros__parameters"])
+        except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError) as exc:
+            raise SystemExit(
+                f"pi2 train: cannot read learner parameters from {args.params_file}: {exc}") from exc
+        unknown = set(params) - {p.name for p in PARAMS}
+        if unknown:
+            raise SystemExit(f"pi2 train: {args.params_file}: unknown learner parameters {sorted(unknown)}")
+    if args.task is not None:
+        params["task"] = args.task
+    if args.task_params is not None or args.dofs is not None:
+        try:
+            task_params = json.loads(args.task_params or params.get("task_params") or "{}")
+        except json.JSONDecodeError as exc:
+            raise SystemExit(f"pi2 train: --task-params is not JSON: {exc}") from exc
+        if not isinstance(task_params, dict):
+            raise SystemExit("pi2 train: --task-params must be a JSON object")
+        if args.dofs is not None:
+            task_params["n_dofs"] = args.dofs
+        params["task_params"] = json.dumps(task_params, sort_keys=True)
     if args.sigma is not None:
-        params["sigma"] = [float(args.sigma)]
+        params["sigma"] = [float(s) for s in args.sigma]
     for flag, name in (("updates", "n_updates"), ("seed", "seed"), ("algo", "algorithm"),
                        ("run_id", "run_id")):
         value = getattr(args, flag)
         if value is not None:
             params[name] = value
-    if args.algo is not None and args.algo != "pi2":
-        params.update(_algorithm_parameters(args.algo, params))
     wanted = getattr(args, "min_executors", None)
     params["min_executors"] = max(1, args.executors if wanted is None else wanted)
     if args.bag is not None:
@@ -91,21 +100,15 @@ def learner_parameters(args: argparse.Namespace) -> dict[str, Any]:
     return params
 
 
-def _algorithm_parameters(algo: str, params: dict[str, Any]) -> dict[str, Any]:
-    """An alternative updater's tuned settings and reuse for this task (``recommended_algorithm``)."""
-    from pi2_ros.run_config import recommended_algorithm
-    from pi2_sim.tasks import make_task
+def resolved_config(params: dict[str, Any]) -> Any:
+    """The run the learner will build from ``params`` (SystemExit with the reason if it cannot)."""
+    from pi2_ros.learner_node import run_config_from_parameters
+    from pi2_ros.parameters import ParameterError
 
-    cfg = make_task(params["task"], json.loads(params["task_params"])).dmp_config
-    sigma = [float(s) for s in params.get("sigma", [1.0])]
     try:
-        settings, reuse = recommended_algorithm(
-            algo, cfg.n_dofs, cfg.n_steps, sigma[0] if len(sigma) == 1 else sigma,
-            int(params.get("n_reuse", 5)), int(params.get("n_rollouts", 10)),
-        )
-    except ValueError as exc:
-        raise SystemExit(f"pi2 train: --algo: {exc}") from exc
-    return {"algorithm_params": json.dumps(settings), "n_reuse": reuse}
+        return run_config_from_parameters(params)
+    except ParameterError as exc:
+        raise SystemExit(f"pi2 train: {exc}") from exc
 
 
 def run(args: argparse.Namespace) -> int:
@@ -138,13 +141,14 @@ def run(args: argparse.Namespace) -> int:
     params = learner_parameters(args)
     if args.resume is not None:
         params["resume_from"] = str(args.resume)
+    else:  # fail here, before any process starts, on what the learner would refuse
+        args.task = resolved_config(params).task
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     log_dir = args.log_dir or Path(tempfile.mkdtemp(prefix="pi2-train-"))
     log_dir.mkdir(parents=True, exist_ok=True)
     params_file = log_dir / "learner_params.yaml"
     params_file.write_text(yaml.safe_dump({"pi2_learner": {"ros__parameters": params}}, sort_keys=False))
-    package, exe = EXECUTORS[args.task]
     started: list[NodeProcess] = []
     interrupted = False
 
@@ -157,10 +161,12 @@ def run(args: argparse.Namespace) -> int:
     try:
         started += _discovery_server(args, log_dir)
         for i in range(args.executors):
-            executor_id = f"{exe}_{i}_{os.getpid()}"
-            argv = [str(ros2_run_path(package, exe)), "--ros-args", "-p", f"executor_id:={executor_id}"]
-            started.append(NodeProcess(f"{exe}_{i}", argv, log_path=log_dir / f"{exe}_{i}.log"))
-        print(f"pi2 train: {args.executors} x {package}/{exe}, logs in {log_dir}", flush=True)
+            executor_id = f"executor_{i}_{os.getpid()}"
+            argv = [str(ros2_run_path("pi2_ros", "executor")), "--ros-args", "-p", f"task:={args.task}",
+                    "-p", f"executor_id:={executor_id}"]
+            started.append(NodeProcess(f"executor_{i}", argv, log_path=log_dir / f"executor_{i}.log"))
+        print(f"pi2 train: {args.executors} x pi2_ros/executor for task {args.task}, logs in {log_dir}",
+              flush=True)
         argv = [str(ros2_run_path("pi2_ros", "learner")), "--ros-args", "--params-file", str(params_file)]
         learner = NodeProcess("learner", argv)
         started.append(learner)

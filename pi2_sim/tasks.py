@@ -1,53 +1,43 @@
-"""The task registry: task name + JSON parameters -> a core :class:`~pi2_ros.core.task.Task`.
+"""pi2_sim's task registrations: the via-point arm and the robot dog, as any package registers its tasks.
 
-The learner and every executor build their task from the same (name, parameters) pair, which travels in
-each roll-out request, so both sides agree on the DMP and the cost without sharing anything else.
-Constructors are imported lazily: the arm never pays for pybullet.
+setup.py names these in the ``pi2.tasks`` entry-point group (see :mod:`pi2_ros.tasks`); their recommended
+learner settings are the data file ``recommended.yaml`` beside this module.
 """
 
 from __future__ import annotations
 
-import importlib
-import json
-from collections.abc import Mapping
-from typing import Any
+from pi2_ros.recommended import load_recommended
+from pi2_ros.tasks import TaskSpec
 
-from pi2_ros.core.task import Task
-
-__all__ = ["TASKS", "TaskCache", "make_task"]
-
-#: name -> (module, class); parameters are the class's keyword arguments.
-TASKS: dict[str, tuple[str, str]] = {
-    "viapoint": ("pi2_sim.viapoint", "ViaPointTask"),
-    "dog": ("pi2_sim.dog", "DogTask"),
-}
+__all__ = ["DOG", "VIAPOINT"]
 
 
-def make_task(name: str, params: Mapping[str, Any] | None = None) -> Task:
-    """Build task ``name`` with keyword parameters ``params``.
+def _recommended(task: str):
+    def settings(updater: str, n_dofs: int) -> dict:
+        return load_recommended("pi2_sim", "recommended.yaml", task)(updater, n_dofs)
 
-    Raises:
-        ValueError: unknown task name, or parameters the task does not accept (the message names them).
-    """
-    if name not in TASKS:
-        raise ValueError(f"unknown task {name!r}; known tasks: {', '.join(sorted(TASKS))}")
-    module, cls = TASKS[name]
-    factory = getattr(importlib.import_module(module), cls)
-    try:
-        return factory(**dict(params or {}))
-    except TypeError as exc:
-        raise ValueError(f"task {name!r}: bad parameters {dict(params or {})}: {exc}") from exc
+    return settings
 
 
-class TaskCache:
-    """Tasks by (name, parameters), built once: an executor serves many requests for the same task (the dog's
-    pybullet scene is loaded once, not per roll-out). Call it like :func:`make_task`."""
+VIAPOINT = TaskSpec(
+    factory="pi2_sim.viapoint:ViaPointTask",
+    description="planar d-link arm through a via-point (paper IV.A; numpy kinematics)",
+    parameters={
+        "n_dofs": "links d (default 10)", "n_bases": "basis functions per DOF (10)",
+        "duration": "movement [s] (0.5)", "dt": "time step [s] (0.01)",
+        "via_time": "when the via-point is scored [s] (0.3)", "via_point": "G, (x, y) ([0.5, 0.5])",
+    },
+    recommended=_recommended("viapoint"),
+    render="pi2_sim.arm_plot:movement_pictures",
+)
 
-    def __init__(self) -> None:
-        self._tasks: dict[tuple[str, str], Task] = {}
-
-    def __call__(self, name: str, params: Mapping[str, Any] | None = None) -> Task:
-        key = (name, json.dumps(dict(params or {}), sort_keys=True))
-        if key not in self._tasks:
-            self._tasks[key] = make_task(name, params)
-        return self._tasks[key]
+DOG = TaskSpec(
+    factory="pi2_sim.dog:DogTask",
+    description="12-DOF robot dog jumping a gap (paper IV.B; pybullet)",
+    parameters={
+        "n_bases": "basis functions per DOF (50)", "fit_method": "positions, lwr or lstsq (positions)",
+        "goal_x": "x of the nose goal [m]", "nodes": "the designed jump's JumpNodes fields",
+    },
+    recommended=_recommended("dog"),
+    render="pi2_sim.render:movement_pictures",
+)

@@ -28,61 +28,12 @@ from pi2_ros.core.measured import measured_derivatives, resample
 from pi2_ros.core.task import CostTerms, Task
 
 __all__ = [
-    "DEFAULT_FLOOR",
-    "PI2_NOISE",
-    "RECOMMENDED_SIGMA",
     "ViaPointConfig",
     "ViaPointTask",
     "end_effector",
     "goal_angles",
     "joint_positions",
-    "recommended_pi2_noise",
-    "recommended_sigma",
 ]
-
-#: The task's exploration scale [theta units, forcing-term convention] per DOF count, for the default task
-#: settings (10 bases, 0.5 s, dt 0.01, most-active-basis noise, linear annealing to 10 %): PI2's first noise
-#: setting (the coarse sweep in docs/core.md).  The gradient methods explore with it (their learning rates
-#: were tuned at it) and the covariance-adapting updaters start from multiples of it (docs/updaters.md).
-RECOMMENDED_SIGMA: dict[int, float] = {2: 20.0, 10: 15.0, 50: 10.0}
-#: The linear annealing's last noise factor with :data:`RECOMMENDED_SIGMA` (PI2's own: :data:`PI2_NOISE`).
-DEFAULT_FLOOR = 0.1
-
-#: PI2's tuned exploration per DOF count: (std per joint, or one for every joint; the linear schedule's
-#: floor), from the noise sweep of docs/updaters.md ("PI2's noise"), as the paper tuned every algorithm's
-#: noise.  2 links: the second joint, which moves twice as far, explores three times as much.
-PI2_NOISE: dict[int, tuple[tuple[float, ...], float]] = {
-    2: ((10.0, 30.0), 0.5),
-    10: ((12.0,), 0.5),
-    50: ((7.0,), 0.5),
-}
-
-
-def recommended_sigma(n_dofs: int) -> float:
-    """Exploration std for a d-DOF via-point arm: :data:`RECOMMENDED_SIGMA`, interpolated in log(d) between
-    (and held beyond) its DOF counts."""
-    if n_dofs < 1:
-        raise ValueError(f"recommended_sigma: n_dofs must be >= 1, got {n_dofs}")
-    if n_dofs in RECOMMENDED_SIGMA:
-        return RECOMMENDED_SIGMA[n_dofs]
-    ds = sorted(RECOMMENDED_SIGMA)
-    return float(np.interp(np.log(n_dofs), np.log(ds), [RECOMMENDED_SIGMA[d] for d in ds]))
-
-
-def recommended_pi2_noise(n_dofs: int) -> tuple[list[float], float]:
-    """PI2's exploration for a d-DOF via-point arm: (sigma, floor) with sigma one std per joint or a single
-    std for all [theta units] and floor the linear annealing's last noise factor (:data:`PI2_NOISE`).  Other
-    DOF counts get one std, interpolated in log(d) between the table's (per-joint stds averaged)."""
-    if n_dofs < 1:
-        raise ValueError(f"recommended_pi2_noise: n_dofs must be >= 1, got {n_dofs}")
-    if n_dofs in PI2_NOISE:
-        sigma, floor = PI2_NOISE[n_dofs]
-        return list(sigma), floor
-    ds = sorted(PI2_NOISE)
-    means = [float(np.mean(PI2_NOISE[d][0])) for d in ds]
-    floors = [PI2_NOISE[d][1] for d in ds]
-    x = np.log(n_dofs)
-    return [float(np.interp(x, np.log(ds), means))], float(np.interp(x, np.log(ds), floors))
 
 
 def joint_positions(angles: np.ndarray) -> np.ndarray:
@@ -179,6 +130,10 @@ class ViaPointTask(Task):
         self.joint_weights = a / a.sum()
         self.time_scale = cfg.dt if cfg.scale_by_dt else 1.0
         self.via_index = round(cfg.via_time / cfg.dt)
+
+    #: the arm's kinematics (eq. 23), for drawing: joint angles (..., d) -> points / end effector
+    joint_positions = staticmethod(joint_positions)
+    end_effector = staticmethod(end_effector)
 
     def dmp(self) -> DMP:
         return self._dmp

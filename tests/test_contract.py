@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 
 from pi2_ros.contract import ContractError, RequestContext, accept_request, dmp_from_msg, request_to_msg
 from pi2_ros.core.task import RolloutRequest
-from pi2_sim.tasks import TaskCache, make_task
+from pi2_ros.tasks import TaskCache, make_task
 
 
 def _request(task, index=0, **changes):

@@ -31,7 +31,8 @@ print("ok")
 
 def core_modules():
     names = [f"pi2_ros.core.{m.name}" for m in pkgutil.iter_modules(pi2_ros.core.__path__)]
-    return ["pi2_ros.core", *names, "pi2_sim.viapoint", "pi2_ros.bench.viapoint"]
+    return ["pi2_ros.core", *names, "pi2_ros.config", "pi2_ros.tasks", "pi2_ros.recommended", "pi2_sim.tasks",
+            "pi2_sim.viapoint", "pi2_ros.bench.viapoint"]
 
 
 def test_core_imports_without_ros():

@@ -10,13 +10,14 @@ import pytest
 pytest.importorskip("pybullet")
 
 from pi2_ros.core.task import RolloutRequest, run_rollout
-from pi2_sim import dog as D
 from pi2_sim import dog_demonstration as demo
+from pi2_sim import dog_scene as D
+from pi2_sim.dog import DogRollout, DogTask
 
 
 @pytest.fixture(scope="module")
 def task():
-    t = D.DogTask()
+    t = DogTask()
     yield t
     t.close()
 
@@ -36,7 +37,7 @@ def test_identical_inputs_give_bit_identical_costs_across_fresh_tasks(task):
     req = RolloutRequest("r", 0, 0, task.initial_theta(), eps)
     first = run_rollout(task, req)
     again = run_rollout(task, req)  # same scene, restored state
-    other = D.DogTask()
+    other = DogTask()
     try:
         fresh = run_rollout(other, req)  # a second pybullet client built from scratch
     finally:
@@ -92,7 +93,7 @@ def test_fitted_dmps_reproduce_the_demonstrations_landing(task):
 
 
 def test_forcing_term_fit_alone_misses_the_landing_which_is_why_positions_are_fitted():
-    t = D.DogTask(fit_method="lstsq")
+    t = DogTask(fit_method="lstsq")
     try:
         traj, _ = t.plan(t.initial_theta())
         assert np.abs(traj.y - t.demo_y).max() > 0.01
@@ -162,7 +163,7 @@ def test_task_cost_on_a_hand_made_rollout(task):
     )
     ydd = np.zeros((n, 12))
     ydd[5, 3] = 2000.0
-    terms = task.cost(D.DogRollout(y=np.zeros((n, 12)), ydd=ydd, sim=st))
+    terms = task.cost(DogRollout(y=np.zeros((n, 12)), ydd=ydd, sim=st))
     assert terms.state_costs.shape == (n,)
     assert terms.state_costs[11] == pytest.approx(100 * 0.2**2)
     assert terms.state_costs[5] == pytest.approx(1e-6 * 2000.0**2)
@@ -205,21 +206,14 @@ def test_wrong_shapes_and_nan_raise_clear_value_errors(task):
 
 
 def test_one_update_with_the_core_learner_and_reuse(task):
-    from pi2_ros.bench.dog import _exploration, trials_to_fraction
+    from pi2_ros.bench.dog import trials_to_fraction
+    from pi2_ros.config import build_learner, resolve
     from pi2_ros.core.executors import SerialExecutor
-    from pi2_ros.core.learner import Learner, LearnerConfig
-    from pi2_ros.core.updaters import make_updater
 
-    args = argparse.Namespace(noise="most_active", sigma=400.0, hip_sigma=100.0, decay=0.95, floor=0.0,
-                              mirror=True)
-    learner = Learner(
-        task,
-        SerialExecutor(task),
-        make_updater("pi2"),
-        _exploration(args, task),
-        LearnerConfig(n_updates=2, n_rollouts=4, n_reuse=2),
-        rng=0,
-    )
+    # the dog's recommended settings (mirrored legs), with a smaller noise and budget
+    cfg = resolve("dog", "pi2", {"sigma": [100.0, 400.0, 400.0] * 4, "decay": 0.95, "n_updates": 2,
+                                 "n_rollouts": 4, "n_reuse": 2})
+    learner = build_learner(cfg, task, SerialExecutor(task))
     curve = learner.learn()
     assert len(curve) == 3 and np.all(np.isfinite(curve))
     assert learner.curve_rollouts == [0, 4, 6]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,8 +14,10 @@ pytest.importorskip("pybullet")
 from rosprocs import start_executor, start_learner
 from test_training_ros import Watcher, _wait_learner, in_process_curve
 
+import pi2_ros
 from pi2_ros.topics import UPDATES
-from pi2_ros.train import CONFIG_DIR
+
+CONFIG_DIR = Path(pi2_ros.__file__).resolve().parent / "config"
 
 
 @pytest.fixture

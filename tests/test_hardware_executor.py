@@ -47,8 +47,8 @@ from pi2_ros.core.task import RolloutRequest as CoreRequest  # noqa: E402
 from pi2_ros.core.task import run_rollout  # noqa: E402
 from pi2_ros.executors.hardware.node import COMMAND_QOS, JOINT_STATE_QOS, OPERATOR_QOS  # noqa: E402
 from pi2_ros.processes import NodeProcess  # noqa: E402
+from pi2_ros.tasks import make_task  # noqa: E402
 from pi2_ros.topics import REQUESTS, RESULTS, WORK_QOS  # noqa: E402
-from pi2_sim.tasks import make_task  # noqa: E402
 
 HW = "pi2_ros.executors.hardware.node"
 REPO = Path(__file__).resolve().parent.parent

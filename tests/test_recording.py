@@ -24,14 +24,14 @@ from pi2_msgs.msg import (
     RolloutResultBatch,
     RunInfo,
 )
+from pi2_ros.config import RunConfig
 from pi2_ros.contract import CONTRACT_VERSION, RequestContext, request_to_msg, result_to_msg
 from pi2_ros.core.task import RolloutRequest as CoreRequest
 from pi2_ros.core.task import run_rollout
 from pi2_ros.recording.reader import BagError, open_bag
 from pi2_ros.recording.recorder import BagExistsError, BagRecorder
-from pi2_ros.run_config import RunConfig
+from pi2_ros.tasks import make_task
 from pi2_ros.topics import REQUEST_BATCHES, REQUESTS, RESULT_BATCHES, RESULTS, RUN_INFO, UPDATES
-from pi2_sim.tasks import make_task
 
 REPO = Path(__file__).resolve().parent.parent
 

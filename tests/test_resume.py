@@ -12,12 +12,12 @@ pytest.importorskip("rclpy")
 
 from test_recover import executor, shm_clean, shm_segments
 
+from pi2_ros.config import RunConfig, build_learner
 from pi2_ros.contract import RequestContext, request_to_msg, result_to_msg
 from pi2_ros.core.executors import SerialExecutor
 from pi2_ros.recording.resume import ResumeExecutor, ResumeMismatch, default_bag
 from pi2_ros.recording.run import load_run
-from pi2_ros.run_config import RunConfig, build_learner
-from pi2_sim.tasks import make_task
+from pi2_ros.tasks import make_task
 
 
 class Capture:

@@ -21,12 +21,13 @@ from pi2_msgs.msg import (  # noqa: E402
     RolloutResult,
     RolloutResultBatch,
 )
+from pi2_ros.config import build_learner  # noqa: E402
 from pi2_ros.contract import CONTRACT_VERSION, RequestContext, batch_requests, request_to_msg  # noqa: E402
 from pi2_ros.core.executors import SerialExecutor  # noqa: E402
 from pi2_ros.core.task import RolloutRequest as CoreRequest  # noqa: E402
 from pi2_ros.learner_node import default_parameters, run_config_from_parameters  # noqa: E402
 from pi2_ros.processes import NodeProcess  # noqa: E402
-from pi2_ros.run_config import build_learner  # noqa: E402
+from pi2_ros.tasks import make_task  # noqa: E402
 from pi2_ros.topics import (  # noqa: E402
     REQUEST_BATCHES,
     REQUESTS,
@@ -36,7 +37,6 @@ from pi2_ros.topics import (  # noqa: E402
     UPDATES_QOS,
     WORK_QOS,
 )
-from pi2_sim.tasks import make_task  # noqa: E402
 
 NODES = Path(__file__).parent / "nodes"
 RUN = {"task": "viapoint", "task_params": '{"n_dofs": 2}', "seed": 3, "n_updates": 8, "run_id": "t",

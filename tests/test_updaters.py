@@ -13,7 +13,8 @@ from pi2_ros.core.executors import SerialExecutor
 from pi2_ros.core.exploration import ExplorationConfig, make_exploration
 from pi2_ros.core.learner import Learner, LearnerConfig, LearnerState
 from pi2_ros.core.updaters import UPDATERS, make_updater
-from pi2_sim.viapoint import ViaPointTask, recommended_sigma
+from pi2_ros.tasks import recommended
+from pi2_sim.viapoint import ViaPointTask
 
 ALL = ["pi2", "reinforce", "gpomdp", "enac", "pi2_cma", "pibb", "cmaes", "cmaes_sep"]
 OWN_EXPLORATION = ("pi2_cma", "pibb", "cmaes", "cmaes_sep")
@@ -27,6 +28,11 @@ def _kind(algo: str) -> str:
 
 #: learning rates that learn on the small arms of these tests (eNAC steps along sigma^2 x the gradient)
 TEST_RATES = {"reinforce": 0.3, "gpomdp": 0.3, "enac": 1e-3}
+
+
+def recommended_sigma(n_dofs: int) -> float:
+    """The via-point task's exploration scale (its recommended sigma for the updaters but PI2)."""
+    return recommended("viapoint", "gpomdp", n_dofs)["sigma"]
 
 
 def _params(algo: str, task: ViaPointTask, sigma: float) -> dict:
@@ -211,13 +217,12 @@ def test_bench_gives_every_updater_the_same_budget_and_no_reuse_where_not_accept
 
 def test_pi2_explores_with_its_tuned_noise_and_the_others_with_the_task_scale():
     from pi2_ros.bench.viapoint import make_jobs
-    from pi2_sim.viapoint import PI2_NOISE
 
     jobs = make_jobs(_bench_args(dofs=[2, 50], seeds=1), ["pi2", "gpomdp"])
     noise = {(j["algo"], j["dofs"]): j["config"]["exploration"] for j in jobs}
-    assert noise["pi2", 2]["sigma"] == list(PI2_NOISE[2][0]) and noise["pi2", 2]["floor"] == PI2_NOISE[2][1]
-    assert noise["pi2", 50]["sigma"] == list(PI2_NOISE[50][0])
-    assert noise["gpomdp", 2]["sigma"] == recommended_sigma(2) and noise["gpomdp", 2]["floor"] == 0.1
+    assert noise["pi2", 2]["sigma"] == [10.0, 30.0] and noise["pi2", 2]["floor"] == 0.5
+    assert noise["pi2", 50]["sigma"] == 7.0
+    assert noise["gpomdp", 2]["sigma"] == 20.0 and noise["gpomdp", 2]["floor"] == 0.1
     # An explicit --sigma / --floor applies to every updater.
     jobs = make_jobs(_bench_args(dofs=[2], seeds=1, sigma=[5.0], floor=0.2), ["pi2", "gpomdp"])
     assert {(j["config"]["exploration"]["sigma"], j["config"]["exploration"]["floor"]) for j in jobs} == {
@@ -225,36 +230,11 @@ def test_pi2_explores_with_its_tuned_noise_and_the_others_with_the_task_scale():
     }
 
 
-def test_recommended_pi2_noise_table_and_interpolation():
-    from pi2_sim.viapoint import recommended_pi2_noise
-
-    assert recommended_pi2_noise(2) == ([10.0, 30.0], 0.5)
-    assert recommended_pi2_noise(10) == ([12.0], 0.5)
-    (sigma,), floor = recommended_pi2_noise(20)
-    assert 7.0 < sigma < 12.0 and floor == 0.5
-    with pytest.raises(ValueError, match="n_dofs"):
-        recommended_pi2_noise(0)
-
-
-def test_train_gives_pi2_its_noise_for_the_dof_count_and_other_updaters_the_task_scale():
-    from pi2_ros.train import add_arguments, learner_parameters
-
-    parser = argparse.ArgumentParser()
-    add_arguments(parser)
-    pi2 = learner_parameters(parser.parse_args(["--task", "viapoint", "--dofs", "50"]))
-    assert pi2["sigma"] == [7.0] and pi2["floor"] == 0.5
-    gpomdp = learner_parameters(parser.parse_args(["--task", "viapoint", "--dofs", "50", "--algo", "gpomdp"]))
-    assert gpomdp["sigma"] == [recommended_sigma(50)] and gpomdp["floor"] == 0.1
-    assert json.loads(gpomdp["algorithm_params"])["learning_rate"] == 0.1
-
-
-def test_rollouts_to_reach_and_recommended_sigma():
+def test_rollouts_to_reach():
     from pi2_ros.bench.viapoint import rollouts_to_reach
 
     assert rollouts_to_reach([0, 10, 20, 30], np.array([9.0, 5.0, 3.0, 1.0]), 3.0) == 20
     assert rollouts_to_reach([0, 10], np.array([9.0, 5.0]), 1.0) is None
-    assert recommended_sigma(2) == 20.0 and recommended_sigma(50) == 10.0
-    assert 10.0 < recommended_sigma(20) < 15.0
 
 
 def test_bench_all_writes_one_entry_per_updater_and_dof_count(tmp_path, capsys):

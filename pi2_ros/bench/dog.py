@@ -27,17 +27,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["DEFAULTS", "add_arguments", "realtime_factor", "run", "run_one", "trials_to_fraction"]
-
-DEFAULTS: dict[str, Any] = {
-    "sigma": 1000.0,
-    "hip_sigma": 100.0,
-    "decay": 0.85,
-    "floor": 0.0,
-    "noise": "most_active",
-    "mirror": True,
-}
-
+__all__ = ["add_arguments", "realtime_factor", "run", "run_one", "trials_to_fraction"]
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``pi2 bench dog``."""
@@ -53,22 +43,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from pi2_ros.bench import farm
 
     farm.add_arguments(g)
-    lr = parser.add_argument_group("learning (defaults: docs/dog.md)")
-    lr.add_argument("--rollouts", type=int, default=10, help="roll-outs of the first update")
-    lr.add_argument("--reuse", type=int, default=5, help="best roll-outs kept per update")
-    lr.add_argument(
-        "--noise", choices=["most_active", "gaussian", "gaussian_episodic"], default=DEFAULTS["noise"]
-    )
-    lr.add_argument("--sigma", type=float, default=DEFAULTS["sigma"], help="noise std, thigh and knee DOFs")
-    lr.add_argument("--hip-sigma", type=float, default=DEFAULTS["hip_sigma"], help="noise std, hip DOFs")
-    lr.add_argument("--decay", type=float, default=DEFAULTS["decay"], help="noise factor per update")
-    lr.add_argument("--floor", type=float, default=DEFAULTS["floor"], help="lower bound of that factor")
-    lr.add_argument("--c", type=float, default=10.0, help="PI2's eq. (22) constant")
+    lr = parser.add_argument_group("learning (default: the dog's recommended settings, docs/dog.md)")
+    lr.add_argument("--rollouts", type=int, default=None, help="roll-outs of the first update")
+    lr.add_argument("--reuse", type=int, default=None, help="best roll-outs kept per update")
+    lr.add_argument("--noise", choices=["most_active", "gaussian", "gaussian_episodic"], default=None)
+    lr.add_argument("--sigma", type=float, default=None, help="noise std, thigh and knee DOFs")
+    lr.add_argument("--hip-sigma", type=float, default=None, help="noise std, hip DOFs")
+    lr.add_argument("--decay", type=float, default=None, help="noise factor per update")
+    lr.add_argument("--floor", type=float, default=None, help="lower bound of that factor")
+    lr.add_argument("--c", type=float, default=None, help="PI2's eq. (22) constant")
     lr.add_argument(
         "--mirror",
         action=argparse.BooleanOptionalAction,
-        default=DEFAULTS["mirror"],
-        help="left and right legs explore mirror-symmetrically (pi2_sim.dog.MIRROR_SOURCE)",
+        default=None,
+        help="left and right legs explore mirror-symmetrically (the dog's 'mirror' coupling)",
     )
 
 
@@ -82,37 +70,42 @@ def trials_to_fraction(curve: np.ndarray, trials: np.ndarray, target: float, fra
     return int(trials[hit[0]]) if hit.size else None
 
 
-def _exploration(args: argparse.Namespace, task: Any) -> Any:
-    from pi2_ros.core.exploration import ExplorationConfig, make_exploration
+def run_config(args: argparse.Namespace, seed: int) -> Any:
+    """The run of one seed: the command line's settings over the dog's recommended ones
+    (:func:`pi2_ros.config.resolve`), with as many updates as ``--trials`` roll-outs allow."""
+    from pi2_ros.config import resolve
+    from pi2_ros.core.updaters import UPDATERS
 
-    source, sign = task.exploration_couplings()["mirror"] if args.mirror else (None, None)
-    sigma = np.tile([args.hip_sigma, args.sigma, args.sigma], 4).tolist()
-    cfg = ExplorationConfig(
-        kind=args.noise,
-        sigma=sigma,
-        schedule="exponential",
-        decay=args.decay,
-        floor=args.floor,
-        coupled_to=source,
-        coupling_sign=sign,
-    )
-    return make_exploration(cfg, task.activations(), task.dmp_config.n_dofs)
+    settings: dict[str, Any] = {}
+    for flag, name in (("rollouts", "n_rollouts"), ("noise", "exploration"), ("decay", "decay"),
+                       ("floor", "floor")):
+        if getattr(args, flag) is not None:
+            settings[name] = getattr(args, flag)
+    if args.reuse is not None and getattr(UPDATERS[args.algo], "accepts_reuse", True):
+        settings["n_reuse"] = args.reuse
+    if args.c is not None and args.algo == "pi2":
+        settings["algorithm_params"] = {"c": args.c}
+    if args.mirror is not None:
+        settings["coupling"] = "mirror" if args.mirror else ""
+    if args.sigma is not None or args.hip_sigma is not None:  # per leg: hip, upper, lower
+        sigma = list(resolve("dog", args.algo, settings).exploration.sigma)
+        for j in range(len(sigma)):
+            value = args.hip_sigma if j % 3 == 0 else args.sigma
+            if value is not None:
+                sigma[j] = value
+        settings["sigma"] = sigma
+    own = resolve("dog", args.algo, settings).learner
+    n_updates = 1 + max(0, (args.trials - own.n_rollouts) // (own.n_rollouts - own.n_reuse))
+    return resolve("dog", args.algo,
+                   {**settings, "n_updates": n_updates, "seed": seed, "run_id": f"dog-{seed}"})
 
 
 def run_one(args: argparse.Namespace, seed: int, executor: Any, task: Any) -> dict[str, Any]:
     """One learning run; returns its curve and landing measurements."""
-    from pi2_ros.core.learner import Callback, Learner, LearnerConfig
-    from pi2_ros.core.updaters import make_updater
-    from pi2_ros.run_config import recommended_algorithm
+    from pi2_ros.config import build_learner
+    from pi2_ros.core.learner import Callback
 
-    if args.algo == "pi2":
-        algo_params, reuse = {"c": args.c}, args.reuse
-    else:  # the updater's tuned settings (docs/updaters.md), from the dog's own noise
-        sigma = np.tile([args.hip_sigma, args.sigma, args.sigma], 4).tolist()
-        algo_params, reuse = recommended_algorithm(
-            args.algo, task.dmp_config.n_dofs, task.dmp_config.n_steps, sigma, args.reuse, args.rollouts
-        )
-    n_updates = 1 + max(0, (args.trials - args.rollouts) // (args.rollouts - reuse))
+    config = run_config(args, seed)
     evals: list[dict[str, float]] = []
 
     class Record(Callback):
@@ -121,18 +114,7 @@ def run_one(args: argparse.Namespace, seed: int, executor: Any, task: Any) -> di
                 if req.evaluation:
                     evals.append(dict(res.measurements))
 
-    updater = make_updater(args.algo, **algo_params)
-    learner = Learner(
-        task,
-        executor,
-        updater,
-        _exploration(args, task),
-        LearnerConfig(
-            n_updates=n_updates, n_rollouts=args.rollouts, n_reuse=reuse, run_id=f"dog-{seed}"
-        ),
-        rng=seed,
-        callbacks=[Record()],
-    )
+    learner = build_learner(config, task, executor, callbacks=[Record()])
     t0 = time.perf_counter()
     curve = np.array(learner.learn(), dtype=float)
     wall = time.perf_counter() - t0
@@ -144,6 +126,7 @@ def run_one(args: argparse.Namespace, seed: int, executor: Any, task: Any) -> di
     best = int(np.argmin(curve))
     return {
         "seed": seed,
+        "config": config.to_dict(),
         "curve": curve.tolist(),
         "trials": trials.tolist(),
         "nose_x": nose.tolist(),
@@ -174,9 +157,10 @@ def run_one_of(options: dict[str, Any], seed: int, executor: Any, task: Any) -> 
 
 def realtime_factor(n: int = 10) -> dict[str, float]:
     """Wall time of a noiseless 2 s dog roll-out in this process (one core), and real time / wall time."""
-    from pi2_sim.dog import DURATION_S, DogTask
+    from pi2_ros.tasks import make_task
 
-    task = DogTask()
+    task = make_task("dog")
+    duration = task.rollout_duration
     theta = task.initial_theta()
     task.simulate(theta)  # builds the scene
     walls = []
@@ -187,11 +171,11 @@ def realtime_factor(n: int = 10) -> dict[str, float]:
     task.close()
     med = float(np.median(walls))
     return {
-        "rollout_s": DURATION_S,
+        "rollout_s": duration,
         "wall_median_s": med,
         "wall_min_s": float(np.min(walls)),
-        "realtime_factor": DURATION_S / med,
-        "realtime_factor_best": DURATION_S / float(np.min(walls)),
+        "realtime_factor": duration / med,
+        "realtime_factor_best": duration / float(np.min(walls)),
         "n": n,
     }
 
@@ -246,19 +230,19 @@ def _summary(results: list[dict[str, Any]], args: argparse.Namespace, rt: dict[s
         "curves": [r["curve"] for r in results],
         "curve_trials": results[0]["trials"] if results else [],
         "realtime": rt,
-        "settings": {
-            "noise": args.noise,
-            "sigma": args.sigma,
-            "hip_sigma": args.hip_sigma,
-            "decay": args.decay,
-            "floor": args.floor,
-            "rollouts": args.rollouts,
-            "reuse": args.reuse,
-            "c": args.c,
-            "mirror": args.mirror,
-            "workers": args.workers,
-        },
+        "settings": _settings(results[0]["config"] if results else None, args.workers),
     }
+
+
+def _settings(config: dict[str, Any] | None, workers: int) -> dict[str, Any]:
+    """The resolved learning settings of the runs (the same for every seed)."""
+    if config is None:
+        return {"workers": workers}
+    e, learner = config["exploration"], config["learner"]
+    return {"noise": e["kind"], "sigma": e["sigma"], "decay": e["decay"], "floor": e["floor"],
+            "rollouts": learner["n_rollouts"], "reuse": learner["n_reuse"],
+            "algorithm_params": config["algorithm_params"], "mirror": e["coupled_to"] is not None,
+            "workers": workers}
 
 
 def _plot(summary: dict[str, Any], out: Path) -> Path:
@@ -297,9 +281,14 @@ def run(args: argparse.Namespace) -> int:
 
     from pi2_ros.bench.farm import from_arguments
     from pi2_ros.core.executors import PoolExecutor, SerialExecutor
-    from pi2_sim.dog import DogTask
+    from pi2_ros.tasks import make_task
 
-    if args.runs < 1 or args.trials < args.rollouts or args.reuse >= args.rollouts:
+    try:
+        first = run_config(args, args.seed).learner
+    except ValueError as exc:
+        print(f"pi2 bench dog: {exc}", file=sys.stderr)
+        return 2
+    if args.runs < 1 or args.trials < first.n_rollouts or first.n_reuse >= first.n_rollouts:
         print("need --runs >= 1, --trials >= --rollouts and --reuse < --rollouts", file=sys.stderr)
         return 2
     rt = realtime_factor()
@@ -313,9 +302,9 @@ def run(args: argparse.Namespace) -> int:
         for r in results:
             _print_run(args, r)
         return _report(results, args, rt)
-    task = DogTask()  # the learner's copy: DMP, basis, R (roll-outs run in the executor's scenes)
+    task = make_task("dog")  # the learner's copy: DMP, basis, R (roll-outs run in the executor's scenes)
     if args.workers > 1:
-        executor = PoolExecutor(partial(DogTask), n_workers=args.workers)
+        executor = PoolExecutor(partial(make_task, "dog"), n_workers=args.workers)
     else:
         executor = SerialExecutor(task)
     results = []

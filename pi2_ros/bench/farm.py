@@ -61,7 +61,7 @@ def learner_main() -> int:
 
     from pi2_ros.contract import RequestContext
     from pi2_ros.executor_pool import ExecutorGone, RosExecutorPool
-    from pi2_sim.tasks import make_task
+    from pi2_ros.tasks import make_task
 
     # stopped by SIGINT or SIGTERM alike, through the finally below (the node and its DDS state go cleanly)
     signal.signal(signal.SIGTERM, signal.default_int_handler)
@@ -110,11 +110,11 @@ def _plain(value: Any) -> Any:
 
 
 class Farm:
-    """N executor processes of ``task``'s executor node, on this machine or on emulated hosts; stopped by
-    :meth:`close`.
+    """N executor processes (``pi2_ros executor`` serving ``task``), on this machine or on emulated hosts;
+    stopped by :meth:`close`.
 
     Args:
-        task: task name (its executor node: :data:`pi2_ros.train.EXECUTORS`).
+        task: task name (a registered task).
         n_executors: executor processes.
         hosts: each executor on a host of its own, the learners on the host "learner".
         log_dir: where the executors' logs go (default: a temp dir).
@@ -122,7 +122,6 @@ class Farm:
 
     def __init__(self, task: str, n_executors: int, hosts: bool = False, log_dir: Path | None = None) -> None:
         from pi2_ros.processes import NodeProcess, ros2_run_path
-        from pi2_ros.train import EXECUTORS
 
         os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
         os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -132,14 +131,14 @@ class Farm:
         self.network = None
         self.executors: list[Any] = []
         self.executor_ids = [f"farm_{secrets.token_hex(2)}_{i}" for i in range(n_executors)]
-        package, exe = EXECUTORS[task]
         try:
             if hosts:
                 from pi2_ros.bench.netns import Network
 
                 self.network = Network(["learner", *(f"exec{i}" for i in range(n_executors))])
             for i, executor_id in enumerate(self.executor_ids):
-                argv = [str(ros2_run_path(package, exe)), "--ros-args", "-p", f"executor_id:={executor_id}"]
+                argv = [str(ros2_run_path("pi2_ros", "executor")), "--ros-args", "-p", f"task:={task}",
+                        "-p", f"executor_id:={executor_id}"]
                 log = self.log_dir / f"{executor_id}.log"
                 if self.network is not None:
                     self.executors.append(self.network.start(f"exec{i}", executor_id, argv, log_path=log))

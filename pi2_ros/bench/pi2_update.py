@@ -41,9 +41,9 @@ def measure(
 
     from pi2_ros.core.exploration import MostActiveBasisExploration
     from pi2_ros.core.updaters import RolloutBatch, make_updater
-    from pi2_sim.viapoint import ViaPointTask
+    from pi2_ros.tasks import make_task
 
-    task = ViaPointTask(n_dofs=n_dofs, n_bases=n_bases, duration=duration, dt=dt)
+    task = make_task("viapoint", {"n_dofs": n_dofs, "n_bases": n_bases, "duration": duration, "dt": dt})
     rng = np.random.default_rng(0)
     n = task.dmp_config.n_steps
     eps = MostActiveBasisExploration(task.activations(), n_dofs, 10.0).sample(rng, n_rollouts, 0)

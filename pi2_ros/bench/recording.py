@@ -45,9 +45,8 @@ from pi2_ros.bench.paired import paired_ratio, pooled_ratio
 
 CASES: dict[str, dict[str, Any]] = {
     "viapoint50": {"task": "viapoint", "task_params": {"n_dofs": 50}, "n_updates": 100, "sigma": 10.0,
-                   "entry": "main_arm", "executors": 1},
-    "dog": {"task": "dog", "task_params": {}, "n_updates": 8, "sigma": 1.0, "entry": "main_dog",
-            "executors": 2},
+                   "executors": 1},
+    "dog": {"task": "dog", "task_params": {}, "n_updates": 8, "sigma": 1.0, "executors": 2},
 }
 
 _STAMP = re.compile(r"\[(\d+\.\d+)\] \[pi2_learner\]: (.*)")
@@ -97,9 +96,10 @@ def training_seconds(log: str) -> float:
 
 
 def _node(entry: str, ros_args: list[str]) -> list[str]:
-    module = {"main": "pi2_ros.learner_node", "interleaved_main": "pi2_ros.bench.recording"}.get(
-        entry, "pi2_sim.executor_node")
-    return [sys.executable, "-c", f"import sys; from {module} import {entry}; sys.exit({entry}())",
+    module, function = {"learner": ("pi2_ros.learner_node", "main"),
+                        "executor": ("pi2_ros.executor_node", "main"),
+                        "interleaved_learner": ("pi2_ros.bench.recording", "interleaved_main")}[entry]
+    return [sys.executable, "-c", f"import sys; from {module} import {function}; sys.exit({function}())",
             "--ros-args", *ros_args]
 
 
@@ -183,7 +183,8 @@ def run_case(name: str, case: dict[str, Any], repeats: int, work: Path) -> dict[
     from pi2_ros.recording.reader import open_bag
 
     executors = [
-        NodeProcess(f"{name}_ex{i}", _node(case["entry"], ["-p", f"executor_id:={name}_ex{i}"]),
+        NodeProcess(f"{name}_ex{i}",
+                    _node("executor", ["-p", f"task:={case['task']}", "-p", f"executor_id:={name}_ex{i}"]),
                     log_path=work / f"{name}_ex{i}.log")
         for i in range(case["executors"])
     ]
@@ -207,7 +208,7 @@ def run_case(name: str, case: dict[str, Any], repeats: int, work: Path) -> dict[
                 os.sync()
                 pfile = work / f"{tag}.yaml"
                 pfile.write_text(yaml.safe_dump({"pi2_learner": {"ros__parameters": params}}))
-                learner = NodeProcess(tag, _node("main", ["--params-file", str(pfile)]),
+                learner = NodeProcess(tag, _node("learner", ["--params-file", str(pfile)]),
                                       log_path=work / f"{tag}.log")
                 code = learner.wait(1800)
                 if code != 0:
@@ -236,7 +237,7 @@ def run_case(name: str, case: dict[str, Any], repeats: int, work: Path) -> dict[
     pairs = [(by_run[(k, True)], by_run[(k, False)]) for k in range(repeats)]  # neighbours in time
     train_ratio = paired_ratio([w["train_s"] for w, _ in pairs], [wo["train_s"] for _, wo in pairs])
     return {
-        "case": name, **{k: v for k, v in case.items() if k != "entry"},
+        "case": name, **case,
         "runs": runs,
         "median_train_s_without": statistics.median(without),
         "median_train_s_with": statistics.median(with_),
@@ -269,7 +270,8 @@ def run_interleaved(name: str, case: dict[str, Any], repeats: int, block: int, w
     from pi2_ros.processes import NodeProcess
 
     executors = [
-        NodeProcess(f"{name}_ex{i}", _node(case["entry"], ["-p", f"executor_id:={name}_ex{i}"]),
+        NodeProcess(f"{name}_ex{i}",
+                    _node("executor", ["-p", f"task:={case['task']}", "-p", f"executor_id:={name}_ex{i}"]),
                     log_path=work / f"{name}_ex{i}.log")
         for i in range(case["executors"])
     ]
@@ -286,7 +288,7 @@ def run_interleaved(name: str, case: dict[str, Any], repeats: int, block: int, w
             pfile = work / f"{tag}.yaml"
             pfile.write_text(yaml.safe_dump({"pi2_learner": {"ros__parameters": params}}))
             env = {"PI2_BENCH_BLOCK": str(block), "PI2_BENCH_PHASE": str(phase)}
-            learner = NodeProcess(tag, _node("interleaved_main", ["--params-file", str(pfile)]),
+            learner = NodeProcess(tag, _node("interleaved_learner", ["--params-file", str(pfile)]),
                                   log_path=work / f"{tag}.log", env=env)
             code = learner.wait(1800)
             if code != 0:
@@ -301,7 +303,7 @@ def run_interleaved(name: str, case: dict[str, Any], repeats: int, block: int, w
             p.stop()
     pairs = [pair for r in runs for pair in r["pairs"]]
     ratio = paired_ratio([a for a, _ in pairs], [b for _, b in pairs])
-    return {"case": name, **{k: v for k, v in case.items() if k != "entry"}, "interleave": block,
+    return {"case": name, **case, "interleave": block,
             "runs": runs, "block_ratio": ratio, "target": 0.03, "meets_target": ratio["ratio"] < 1.03,
             "established": ratio["high_90"] < 1.03}
 

@@ -89,8 +89,8 @@ def echo_main() -> int:
 
 
 def case_parameters(case: tuple[str, dict], updates: int) -> dict[str, Any]:
-    """The learner parameters ``pi2 train`` would use for this case (the task's params file, the DOF
-    count's recommended noise), with ``updates`` updates: the same run in-process and over ROS."""
+    """The learner parameters ``pi2 train`` would give for this case, with ``updates`` updates (the learner
+    resolves the rest): the same run in-process and over ROS."""
     from pi2_ros.train import add_arguments as train_arguments
     from pi2_ros.train import learner_parameters
 
@@ -104,10 +104,10 @@ def case_parameters(case: tuple[str, dict], updates: int) -> dict[str, Any]:
 
 def _core_requests(case: tuple[str, dict], k: int) -> tuple[list[Any], Any]:
     """K roll-out requests of a first update, as the learner of ``pi2 train`` draws them, and the task."""
+    from pi2_ros.config import build_learner
     from pi2_ros.core.task import RolloutRequest
     from pi2_ros.learner_node import default_parameters, run_config_from_parameters
-    from pi2_ros.run_config import build_learner
-    from pi2_sim.tasks import make_task
+    from pi2_ros.tasks import make_task
 
     task = make_task(case[0], case[1])
     params = {**default_parameters(), **case_parameters(case, 1)}
@@ -263,11 +263,11 @@ def in_process(case: tuple[str, dict], updates: int, workers: int) -> np.ndarray
     pool)."""
     import functools
 
+    from pi2_ros.config import build_learner
     from pi2_ros.core.executors import PoolExecutor, SerialExecutor
     from pi2_ros.core.learner import Callback
     from pi2_ros.learner_node import default_parameters, run_config_from_parameters
-    from pi2_ros.run_config import build_learner
-    from pi2_sim.tasks import make_task
+    from pi2_ros.tasks import make_task
 
     config = run_config_from_parameters({**default_parameters(), **case_parameters(case, updates)})
     task = make_task(case[0], case[1])
@@ -304,9 +304,8 @@ def over_ros(case: tuple[str, dict], updates: int, executors: int, log_dir: Path
     from pi2_msgs.msg import PolicyUpdate
     from pi2_ros.processes import NodeProcess, ros2_run_path
     from pi2_ros.topics import UPDATES, UPDATES_QOS
-    from pi2_ros.train import EXECUTORS
 
-    package, exe = EXECUTORS[case[0]]
+    exe = "executor"
     params = {
         **case_parameters(case, updates),
         "min_executors": executors,
@@ -334,7 +333,8 @@ def over_ros(case: tuple[str, dict], updates: int, executors: int, log_dir: Path
         while time.monotonic() < deadline and node.count_publishers(UPDATES) < 1:
             executor.spin_once(timeout_sec=0.05)
         for i in range(executors):
-            argv = [str(ros2_run_path(package, exe)), "--ros-args", "-p", f"executor_id:=bench_{exe}_{i}"]
+            argv = [str(ros2_run_path("pi2_ros", exe)), "--ros-args", "-p", f"task:={case[0]}",
+                    "-p", f"executor_id:=bench_{exe}_{i}"]
             procs.append(NodeProcess(f"{exe}_{i}", argv, log_path=log_dir / f"{exe}_{i}.log"))
         while learner.alive():
             executor.spin_once(timeout_sec=0.05)
@@ -408,10 +408,10 @@ def paced_main() -> int:
 def paced_local_main() -> int:
     """In-process training (serial executor) in a process of its own, paced like :func:`paced_main`
     (PI2_BENCH_CASE: the case as JSON, PI2_BENCH_UPDATES). Bench only."""
+    from pi2_ros.config import build_learner
     from pi2_ros.core.executors import SerialExecutor
     from pi2_ros.learner_node import default_parameters, run_config_from_parameters
-    from pi2_ros.run_config import build_learner
-    from pi2_sim.tasks import make_task
+    from pi2_ros.tasks import make_task
 
     name, params = json.loads(os.environ["PI2_BENCH_CASE"])
     case = (name, params)
@@ -448,10 +448,9 @@ def interleaved_round(case: tuple[str, dict], block: int, blocks: int, folder: P
     import yaml
 
     from pi2_ros.processes import NodeProcess, ros2_run_path
-    from pi2_ros.train import EXECUTORS
 
     n_updates = block * blocks
-    package, exe = EXECUTORS[case[0]]
+    exe = "executor"
     base_env = {"PI2_BENCH_BLOCK": str(block), "PI2_BENCH_UPDATES": str(n_updates),
                 "PI2_BENCH_CASE": json.dumps(list(case))}
     domain = int(os.environ.get("ROS_DOMAIN_ID", "0"))
@@ -475,8 +474,9 @@ def interleaved_round(case: tuple[str, dict], block: int, blocks: int, folder: P
             params_file.write_text(yaml.safe_dump({"pi2_learner": {"ros__parameters": params}}))
             for e in range(n):
                 helpers.append(NodeProcess(
-                    f"{exe}_{i}_{e}", [str(ros2_run_path(package, exe)), "--ros-args", "-p",
-                                       f"executor_id:=bench_paced_{exe}_{folder.name}_{i}_{e}"],
+                    f"{exe}_{i}_{e}", [str(ros2_run_path("pi2_ros", exe)), "--ros-args",
+                                       "-p", f"task:={case[0]}",
+                                       "-p", f"executor_id:=bench_paced_{exe}_{folder.name}_{i}_{e}"],
                     log_path=folder / f"{name}_executor{e}.log", env=env))
             argv = _bench_python("paced_main", ["--ros-args", "--params-file", str(params_file)])
             procs[name] = NodeProcess(f"paced_learner_{i}", argv, log_path=folder / f"{name}.log", env=env)

@@ -1,15 +1,16 @@
 """``pi2 bench viapoint``: the paper's multi-DOF via-point benchmark (section IV.A, Fig. 1 and its table).
 
 For every updater, DOF count and seed: learn from the min-jerk initial policy, in process (serial executor,
-or ``--workers`` processes over runs), built through :class:`pi2_ros.run_config.RunConfig` and
-:func:`~pi2_ros.run_config.build_learner` (the same path as ``pi2 train`` and the learner node).  Reports
+or ``--workers`` processes over runs), resolved by :func:`pi2_ros.config.resolve` and built by
+:func:`~pi2_ros.config.build_learner` (the same path as ``pi2 train`` and the learner node).  Reports
 the final noiseless cost mean +- std beside the paper's numbers and the roll-outs each updater needs to reach
 other updaters' final costs, writes JSON, a learning-curve figure (cost against roll-outs, log scale, one
 panel per DOF count, and one figure per DOF count like Fig. 1a, c, e) and an end-effector path figure.
 
-Defaults are the settings chosen in docs/core.md (duration 0.5 s, dt 0.01, 10 bases, K = 10 then 5 reused + 5
-new, noise on the most active basis, linearly annealed to 10 %, 100 updates) and, per updater, the tuned
-settings of docs/updaters.md.  Roll-out budget: every updater gets the roll-outs of the PI2 protocol,
+Defaults are the task settings chosen in docs/core.md (duration 0.5 s, dt 0.01, 10 bases) and the task's
+recommended learner settings per updater and DOF count (K = 10 then 5 reused + 5 new, noise on the most
+active basis, linearly annealed; the tuned settings of docs/updaters.md).  Roll-out budget: every updater
+gets the roll-outs of the PI2 protocol,
 K + (updates - 1)(K - reuse) = 505 by default; an updater that does not accept reused roll-outs
 (``Updater.accepts_reuse``) runs with n_reuse = 0 and 1 + ceil((budget - K) / K) updates of K (510).
 """
@@ -31,11 +32,11 @@ __all__ = [
     "GRADIENT_ALGOS",
     "PAPER",
     "add_arguments",
-    "algorithm_settings",
     "make_jobs",
     "rollouts_to_reach",
     "run",
     "run_one",
+    "run_settings",
     "summarise",
     "updates_to_within",
 ]
@@ -83,9 +84,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
     farm.add_arguments(g)
     g.add_argument("--quiet", action="store_true", help="only the table")
-    lr = parser.add_argument_group("learning (defaults: docs/core.md, docs/updaters.md)")
-    lr.add_argument("--rollouts", type=int, default=10, help="K of the first update")
-    lr.add_argument("--reuse", type=int, default=5, help="best roll-outs kept per update (0 = none)")
+    lr = parser.add_argument_group("learning (default: the task's recommended settings)")
+    lr.add_argument("--rollouts", type=int, default=None, help="K of the first update")
+    lr.add_argument("--reuse", type=int, default=None, help="best roll-outs kept per update (0 = none)")
     lr.add_argument(
         "--new", type=int, default=None, help="new roll-outs per later update (default K - reuse)"
     )
@@ -93,8 +94,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--noise",
         choices=["most_active", "gaussian", "gaussian_episodic"],
         default=None,
-        help="exploration model (default: most_active; gaussian_episodic for the gradient methods, whose "
-        "likelihood-ratio estimate needs noise on every parameter)",
+        help="exploration model (default: the task's recommendation; most_active, gaussian_episodic for the "
+        "gradient methods, whose likelihood-ratio estimate needs noise on every parameter)",
     )
     lr.add_argument(
         "--sigma",
@@ -102,19 +103,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         nargs="+",
         default=None,
         help="noise std per --dofs entry, one for all joints or one per joint (e.g. 10,30); default: "
-        "PI2: pi2_sim.viapoint.recommended_pi2_noise, the other updaters: recommended_sigma",
+        "the task's recommendation for the updater and DOF count (pi2_sim/recommended.yaml)",
     )
-    lr.add_argument("--schedule", choices=["linear", "exponential", "constant"], default="linear")
-    lr.add_argument("--decay", type=float, default=0.99, help="exponential schedule's factor per update")
+    lr.add_argument("--schedule", choices=["linear", "exponential", "constant"], default=None)
+    lr.add_argument("--decay", type=float, default=None, help="exponential schedule's factor per update")
     lr.add_argument(
         "--floor",
         type=float,
         default=None,
-        help="schedule's lower bound on the noise factor (default: PI2: recommended_pi2_noise, else 0.1)",
+        help="schedule's lower bound on the noise factor",
     )
-    lr.add_argument("--c", type=float, default=10.0, help="PI2's eq. (22) constant")
+    lr.add_argument("--c", type=float, default=None, help="PI2's eq. (22) constant")
     lr.add_argument(
-        "--lr", type=float, default=None, help="learning rate of the gradient updaters (default: tuned table)"
+        "--lr", type=float, default=None, help="learning rate of the gradient updaters (default: recommended)"
     )
     lr.add_argument(
         "--set",
@@ -186,76 +187,57 @@ def _parse_set(items: list[str]) -> dict[str, Any]:
     return out
 
 
-def algorithm_settings(
-    algo: str, n_dofs: int, n_steps: int, sigma: float | list[float], args: argparse.Namespace
-) -> tuple[dict[str, Any], int]:
-    """The benchmark's keyword parameters for ``algo`` and its n_reuse (docs/updaters.md).
+def run_settings(algo: str, sigma: float | list[float] | None, args: argparse.Namespace) -> dict[str, Any]:
+    """The run settings the command line gives for ``algo`` (:func:`pi2_ros.config.resolve` adds the task's
+    recommendations for the rest, docs/updaters.md).
 
-    PI2: c; gradient methods: the tuned learning rate (or ``--lr``); PI2-CMA / PI^BB: their tuned settings,
-    sigma0 = factor x the task's sigma and n_steps; CMA-ES: sigma0 = factor x sigma and n_steps.  ``--set``
-    overrides any keyword.  n_reuse is ``--reuse`` for updaters that accept reuse (PI^BB / PI2-CMA: their
-    tuned reuse), else 0.
+    ``--c`` is PI2's, ``--lr`` the gradient updaters', ``--set`` any updater's keyword (``sigma_factor``:
+    the covariance-adapting updaters' sigma0 = factor x sigma); ``--reuse`` applies to the updaters that can
+    reuse roll-outs.
     """
-    from pi2_ros.run_config import recommended_algorithm
+    from pi2_ros.core.updaters import UPDATERS
 
-    params, reuse = recommended_algorithm(algo, n_dofs, n_steps, sigma, args.reuse, args.rollouts)
-    if algo == "pi2":
-        params = {"c": args.c}
+    params: dict[str, Any] = {}
+    if algo == "pi2" and args.c is not None:
+        params["c"] = args.c
     elif algo in GRADIENT_ALGOS and args.lr is not None:
         params["learning_rate"] = args.lr
     params.update(_parse_set(args.set))
-    if "sigma_factor" in params:  # --set sigma_factor=F scales sigma0 of the covariance-adapting updaters
-        factor = params.pop("sigma_factor")
-        params["sigma"] = [factor * v for v in sigma] if isinstance(sigma, list) else factor * sigma
-    return params, reuse
+    settings: dict[str, Any] = {"algorithm_params": params}
+    for flag, name in (("rollouts", "n_rollouts"), ("new", "n_new"), ("noise", "exploration"),
+                       ("schedule", "schedule"), ("decay", "decay"), ("floor", "floor")):
+        if getattr(args, flag) is not None:
+            settings[name] = getattr(args, flag)
+    if args.reuse is not None and getattr(UPDATERS[algo], "accepts_reuse", True):
+        settings["n_reuse"] = args.reuse
+    if sigma is not None:
+        settings["sigma"] = sigma
+    return settings
 
 
 def make_jobs(args: argparse.Namespace, algos: list[str]) -> list[dict[str, Any]]:
-    """A picklable job per (updater, DOF count, seed): {"algo", "dofs", "seed", "config": RunConfig dict}."""
-    from pi2_ros.core.dmp import DMPConfig
-    from pi2_ros.core.exploration import ExplorationConfig
-    from pi2_ros.core.learner import LearnerConfig
-    from pi2_ros.run_config import RunConfig
-    from pi2_sim.viapoint import DEFAULT_FLOOR, recommended_pi2_noise, recommended_sigma
+    """A picklable job per (updater, DOF count, seed): {"algo", "dofs", "seed", "config": RunConfig dict}.
 
-    k = args.rollouts
-    n_new = k - args.reuse if args.new is None else args.new
-    budget = k + (args.updates - 1) * n_new
-    n_steps = DMPConfig(1, args.bases, args.duration, args.dt).n_steps
+    Every updater gets the roll-out budget of ``--updates`` updates of the PI2 protocol (as resolved for
+    PI2: 10 roll-outs, then 5 reused + 5 new), in as many updates as its own protocol needs.
+    """
+    from pi2_ros.config import resolve
+
     jobs: list[dict[str, Any]] = []
-    for algo in algos:
-        for j, d in enumerate(args.dofs):
-            sigma = recommended_sigma(d) if args.sigma is None else args.sigma[min(j, len(args.sigma) - 1)]
-            params, reuse = algorithm_settings(algo, d, n_steps, sigma, args)
-            # PI2's only setting is its noise, tuned per DOF count like the gradient methods' learning rates.
-            pi2_sigma, pi2_floor = recommended_pi2_noise(d)
-            explore_sigma: float | list[float] = pi2_sigma if algo == "pi2" and args.sigma is None else sigma
-            floor = args.floor if args.floor is not None else (pi2_floor if algo == "pi2" else DEFAULT_FLOOR)
-            new = n_new if reuse == args.reuse else k - reuse
-            n_updates = 1 + math.ceil((budget - k) / new)
+    for j, d in enumerate(args.dofs):
+        sigma = None if args.sigma is None else args.sigma[min(j, len(args.sigma) - 1)]
+        task_params = _task_params(args, d)
+        protocol = resolve("viapoint", "pi2",
+                           {**run_settings("pi2", sigma, args), "task_params": task_params})
+        budget = protocol.learner.n_rollouts + (args.updates - 1) * protocol.learner.new_per_update
+        for algo in algos:
+            settings = {**run_settings(algo, sigma, args), "task_params": task_params}
+            own = resolve("viapoint", algo, settings).learner
+            new = own.new_per_update if own.n_reuse > 0 else own.n_rollouts
+            n_updates = 1 + math.ceil((budget - own.n_rollouts) / new)
             for seed in range(args.first_seed, args.first_seed + args.seeds):
-                cfg = RunConfig(
-                    task="viapoint",
-                    task_params=_task_params(args, d),
-                    algorithm=algo,
-                    algorithm_params=params,
-                    exploration=ExplorationConfig(
-                        kind=args.noise or ("gaussian_episodic" if algo in GRADIENT_ALGOS else "most_active"),
-                        sigma=explore_sigma,
-                        schedule=args.schedule,
-                        decay=args.decay,
-                        floor=floor,
-                        n_updates=n_updates,
-                    ),
-                    learner=LearnerConfig(
-                        n_updates=n_updates,
-                        n_rollouts=k,
-                        n_reuse=reuse,
-                        n_new=new if reuse > 0 else None,
-                        run_id=f"viapoint-{algo}-{d}dof-seed{seed}",
-                    ),
-                    seed=seed,
-                )
+                cfg = resolve("viapoint", algo, {**settings, "n_updates": n_updates, "seed": seed,
+                                                  "run_id": f"viapoint-{algo}-{d}dof-seed{seed}"})
                 jobs.append({"algo": algo, "dofs": d, "seed": seed, "config": cfg.to_dict()})
     return jobs
 
@@ -263,10 +245,10 @@ def make_jobs(args: argparse.Namespace, algos: list[str]) -> list[dict[str, Any]
 def run_one(job: dict[str, Any], executor: Any = None, task: Any = None) -> dict[str, Any]:
     """One learning run (picklable job dict -> result dict): curve, roll-outs, timing, final cost terms.
     Roll-outs run on ``executor`` (default: in-process, serially); ``task``: the job's task, if built."""
+    from pi2_ros.config import RunConfig, build_learner
     from pi2_ros.core.executors import SerialExecutor
     from pi2_ros.core.learner import Callback
-    from pi2_ros.run_config import RunConfig, build_learner
-    from pi2_sim.tasks import make_task
+    from pi2_ros.tasks import make_task
 
     cfg = RunConfig.from_dict(job["config"])
     task = task or make_task(cfg.task, cfg.task_params)
@@ -478,8 +460,10 @@ def _plot(results: list[dict[str, Any]], out: Path, via_time: float, dt: float) 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from pi2_sim.viapoint import end_effector, joint_positions
+    from pi2_ros.tasks import make_task
 
+    arm = make_task("viapoint", {"n_dofs": 2})  # its kinematics: end_effector, joint_positions (any d)
+    end_effector, joint_positions = arm.end_effector, arm.joint_positions
     out.mkdir(parents=True, exist_ok=True)
     dofs = sorted({r["dofs"] for r in results})
     written = []

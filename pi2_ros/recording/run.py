@@ -1,7 +1,7 @@
 """A recorded training run, read from its bag: configuration, learning curve, roll-out traffic.
 
 :func:`load_run` reads a validated bag (:func:`~pi2_ros.recording.reader.open_bag`) once and keeps what the
-tools need: the RunInfo and the :class:`~pi2_ros.run_config.RunConfig` it carries, the PolicyUpdates in
+tools need: the RunInfo and the :class:`~pi2_ros.config.RunConfig` it carries, the PolicyUpdates in
 order, and the accepted result of every roll-out with the request it answered (:meth:`RecordedRun.accepted`
 applies the learner's own acceptance rule, so the results are the ones the learning used). The configuration
 is checked before any tool builds a task or a learner from it (:func:`check_config`): a registered task, and
@@ -113,7 +113,7 @@ def load_run(path: Path | str, topics: tuple[str, ...] = (REQUESTS, RESULTS, UPD
     Raises:
         BagError: the bag cannot be read, or its RunInfo's configuration is not a valid RunConfig.
     """
-    from pi2_ros.run_config import RunConfig
+    from pi2_ros.config import RunConfig
 
     with open_bag(path) as bag:
         info = bag.run_info

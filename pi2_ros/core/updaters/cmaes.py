@@ -36,11 +36,7 @@ import numpy as np
 from pi2_ros.core.updaters.base import RolloutBatch, Updater, UpdateResult, episodic_costs
 from pi2_ros.core.updaters.gradient import noise_draws
 
-__all__ = ["CMAES", "TUNED_SIGMA_FACTOR", "SeparableCMAES"]
-
-#: sigma0 of the via-point benchmark = this x the task's exploration sigma (sweep in docs/updaters.md).
-TUNED_SIGMA_FACTOR: float = 1.0
-
+__all__ = ["CMAES", "SeparableCMAES"]
 
 class _GeneratorRandn:
     """cma's ``randn(lam, N)`` drawn from a numpy Generator."""

@@ -53,7 +53,6 @@ __all__ = [
     "ENAC",
     "GPOMDP",
     "REINFORCE",
-    "TUNED_LEARNING_RATES",
     "GradientUpdater",
     "check_full_draws",
     "eligibility",
@@ -61,24 +60,7 @@ __all__ = [
     "gpomdp_gradient",
     "noise_draws",
     "reinforce_gradient",
-    "tuned_learning_rate",
 ]
-
-#: Learning rates tuned on the via-point task by ``pi2 bench sweep`` (docs/updaters.md), by DOF count.
-TUNED_LEARNING_RATES: dict[str, dict[int, float]] = {
-    "reinforce": {2: 3.0, 10: 0.3, 50: 0.1},
-    "gpomdp": {2: 3.0, 10: 0.3, 50: 0.1},
-    "enac": {2: 0.015, 10: 0.02, 50: 0.1},
-}
-
-
-def tuned_learning_rate(algo: str, n_dofs: int) -> float:
-    """:data:`TUNED_LEARNING_RATES`, interpolated in log(rate) over log(d) for other DOF counts."""
-    table = TUNED_LEARNING_RATES[algo]
-    if n_dofs in table:
-        return table[n_dofs]
-    ds = sorted(table)
-    return float(np.exp(np.interp(np.log(n_dofs), np.log(ds), np.log([table[d] for d in ds]))))
 
 
 # --- shared pieces ------------------------------------------------------------------------------------

@@ -42,15 +42,7 @@ import numpy as np
 from pi2_ros.core.updaters.base import RolloutBatch, Updater, UpdateResult, episodic_costs
 from pi2_ros.core.updaters.gradient import noise_draws
 
-__all__ = ["PI2CMA", "PIBB", "TUNED_SETTINGS", "CovarianceAdaptation", "clip_covariance", "sample_episodic"]
-
-#: Settings chosen on the via-point task by the sweep in docs/updaters.md (the same for every DOF count):
-#: sigma0 = sigma_factor x the task's exploration sigma (pi2_sim.viapoint.recommended_sigma), the learner's
-#: n_reuse, and the updater keywords.
-TUNED_SETTINGS: dict[str, dict[str, float]] = {
-    "pi2_cma": {"sigma_factor": 1.0, "n_reuse": 5, "cov_rate": 0.01, "decay": 0.99},
-    "pibb": {"sigma_factor": 1.5, "n_reuse": 0, "cov_rate": 0.01, "decay": 0.98},
-}
+__all__ = ["PI2CMA", "PIBB", "CovarianceAdaptation", "clip_covariance", "sample_episodic"]
 
 
 def _draw_rms(eps: np.ndarray) -> np.ndarray:

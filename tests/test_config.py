@@ -1,0 +1,126 @@
+"""The run definition: resolve() applies the task's and the updater's recommendations under the user's
+settings; the recommendation file's look-up; every registered updater trains from the defaults."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from pi2_ros.config import SETTINGS, build_learner, resolve
+from pi2_ros.core.executors import SerialExecutor
+from pi2_ros.core.updaters import UPDATERS
+from pi2_ros.recommended import RecommendedSettings
+from pi2_ros.tasks import make_task, recommended, registered
+
+ARM2 = {"task_params": {"n_dofs": 2}}
+
+
+def test_pi2_on_the_arm_gets_its_tuned_noise_per_dof_count():
+    cfg = resolve("viapoint", "pi2", ARM2)
+    assert cfg.exploration.sigma == [10.0, 30.0] and cfg.exploration.floor == 0.5
+    assert cfg.exploration.schedule == "linear" and cfg.learner.n_reuse == 5
+    assert resolve("viapoint", "pi2", {"task_params": {"n_dofs": 50}}).exploration.sigma == 7.0
+    # the task's default is 10 links
+    assert resolve().exploration.sigma == 12.0 and resolve().task == "viapoint"
+
+
+def test_updaters_that_cannot_reuse_get_no_reuse_and_their_tuned_rate():
+    for name in ("reinforce", "gpomdp", "enac", "cmaes"):
+        assert not UPDATERS[name].accepts_reuse
+        cfg = resolve("viapoint", name, ARM2)
+        assert cfg.learner.n_reuse == 0 and cfg.learner.new_per_update == cfg.learner.n_rollouts == 10
+    assert resolve("viapoint", "reinforce", ARM2).algorithm_params == {"learning_rate": 3.0}
+    enac = resolve("viapoint", "enac", {"task_params": {"n_dofs": 50}})
+    assert enac.algorithm_params["learning_rate"] == 0.1
+    with pytest.raises(ValueError, match="cannot reuse roll-outs: n_reuse must be 0"):
+        resolve("viapoint", "cmaes", {"n_reuse": 5})
+
+
+def test_cmaes_gets_sigma0_from_the_run_sigma_and_the_task_steps():
+    cfg = resolve("viapoint", "cmaes")
+    n_steps = make_task("viapoint").dmp_config.n_steps
+    assert cfg.algorithm_params == {"sigma": 15.0, "n_steps": n_steps}  # sigma_factor 1 x the arm's 15
+    assert resolve("viapoint", "cmaes", {"sigma": 4.0}).algorithm_params["sigma"] == 4.0
+    pibb = resolve("viapoint", "pibb", ARM2)
+    assert pibb.algorithm_params["sigma"] == 1.5 * 20.0 and pibb.learner.n_reuse == 0
+    assert resolve("viapoint", "pibb", {"algorithm_params": {"sigma_factor": 2.0}}).algorithm_params[
+        "sigma"] == 30.0
+    with pytest.raises(ValueError, match="sigma_factor does not apply"):
+        resolve("viapoint", "pi2", {"algorithm_params": {"sigma_factor": 2.0}})
+
+
+def test_the_users_settings_win_over_the_recommendation():
+    cfg = resolve("viapoint", "pi2", {**ARM2, "floor": 0.2, "sigma": [3.0], "schedule": "constant",
+                                       "n_updates": 7, "seed": 4, "run_id": "mine"})
+    e, learner = cfg.exploration, cfg.learner
+    assert (e.floor, e.sigma, e.schedule) == (0.2, 3.0, "constant")
+    assert (learner.n_updates, e.n_updates, cfg.seed, learner.run_id) == (7, 7, 4, "mine")
+    mine = resolve("viapoint", "reinforce", {"algorithm_params": {"learning_rate": 9.0}})
+    assert mine.algorithm_params == {"learning_rate": 9.0}
+
+
+def test_the_dog_gets_its_protocol_and_mirrored_legs_unless_told_otherwise():
+    cfg = resolve("dog", "pi2")
+    assert cfg.learner.n_updates == 19 and cfg.exploration.decay == 0.85
+    assert cfg.exploration.coupled_to == [0, 1, 2, 0, 1, 2, 6, 7, 8, 6, 7, 8]
+    assert resolve("dog", "pi2", {"coupling": ""}).exploration.coupled_to is None
+    with pytest.raises(ValueError, match="offers mirror"):
+        resolve("dog", "pi2", {"coupling": "twist"})
+
+
+def test_unknown_names_are_refused_with_what_exists():
+    with pytest.raises(ValueError, match=r"installed tasks: .*dog.*viapoint"):
+        resolve("no_such_task")
+    with pytest.raises(ValueError, match=r"registered: .*cmaes"):
+        resolve("viapoint", "no_such_updater")
+    with pytest.raises(ValueError, match="unknown run settings \\['sigmaa'\\]"):
+        resolve("viapoint", "pi2", {"sigmaa": 1.0})
+    with pytest.raises(ValueError, match="bad parameters"):
+        resolve("viapoint", "pi2", {"task_params": {"links": 3}})
+    with pytest.raises(ValueError, match="n_reuse"):
+        resolve("viapoint", "pi2", {"n_reuse": 11})
+
+
+def test_pi2_sim_registers_its_tasks_through_the_entry_points():
+    tasks = registered()
+    assert {"viapoint", "dog"} <= set(tasks)
+    assert tasks["viapoint"].build({"n_dofs": 3}).dmp_config.n_dofs == 3
+
+
+def test_between_listed_dof_counts_numbers_are_interpolated_geometrically():
+    sigma = recommended("viapoint", "pi2", 20)["sigma"]  # 12 at 10 links, 7 at 50
+    t = math.log(2) / math.log(5)
+    assert sigma == pytest.approx(math.exp((1 - t) * math.log(12.0) + t * math.log(7.0)))
+    t = math.log(5 / 2) / math.log(10 / 2)  # 2 links: [10, 30], one per joint: their mean stands for both
+    assert recommended("viapoint", "pi2", 5)["sigma"] == [pytest.approx(20.0 ** (1 - t) * 12.0 ** t)]
+    assert recommended("viapoint", "pi2", 1) == recommended("viapoint", "pi2", 2)  # held beyond the table
+    assert recommended("viapoint", "pi2", 20)["floor"] == pytest.approx(0.5)
+    rate = recommended("viapoint", "gpomdp", 20)["algorithm_params"]["learning_rate"]
+    assert 0.1 < rate < 0.3
+
+
+def test_recommendation_blocks_merge_in_order():
+    table = RecommendedSettings({
+        "*": {"*": {"schedule": "linear", "floor": 0.1}, 4: {"sigma": 2.0}},
+        "x": {"*": {"floor": 0.3, "algorithm_params": {"a": 1}}, 4: {"algorithm_params": {"b": 2}}},
+    })
+    assert table("x", 4) == {"schedule": "linear", "floor": 0.3, "sigma": 2.0,
+                             "algorithm_params": {"a": 1, "b": 2}}
+    assert table("y", 4) == {"schedule": "linear", "floor": 0.1, "sigma": 2.0}
+    with pytest.raises(ValueError, match="DOF count"):
+        RecommendedSettings({"x": {"two": {}}})
+
+
+@pytest.mark.parametrize("algo", sorted(UPDATERS))
+def test_every_registered_updater_trains_from_the_defaults(algo):
+    cfg = resolve("viapoint", algo, {"n_updates": 3})
+    task = make_task(cfg.task, cfg.task_params)
+    curve = build_learner(cfg, task, SerialExecutor(task)).learn()
+    assert len(curve) == 4 and all(math.isfinite(c) for c in curve)
+
+
+def test_every_setting_has_one_generic_default():
+    cfg = resolve("viapoint", "pi2", {"task_params": {"n_dofs": 10}})
+    assert cfg.learner.n_rollouts == SETTINGS["n_rollouts"]
+    assert cfg.exploration.kind == SETTINGS["exploration"]
