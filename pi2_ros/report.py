@@ -7,11 +7,10 @@ From each bag (several bags share one figure, for comparison):
   used; log scale;
 - ``summary.md``: one row per bag (run, task, algorithm, seed, updates, roll-outs, initial / final / best
   cost, wall time, final measurements), also printed;
-- for the via-point arm ``movement_<bag>.png``: end-effector path of the initial and the learned policy with
-  the learned arm drawn stroboscopically (kinematics from :mod:`pi2_sim.viapoint`); for the dog
-  ``dog_<bag>.png``, the initial and the learned jump as two rows of snapshots at the same times
-  (:func:`pi2_sim.render.render_dog_strip`), and with ``--video`` one MP4 each (``render_video``). When a
-  drawing module is missing in this build the report says so (in its notes and summary.md) and goes on.
+- ``movement_<bag>.png`` (and with ``--video`` videos): the initial and the learned policy's movement, drawn
+  by the task's own ``render`` hook (:class:`pi2_ros.tasks.TaskSpec`; the via-point arm: end-effector paths
+  and the arm, the dog: rows of snapshots at the same times). A task without one, or a drawing that fails,
+  gets a note (in the notes and summary.md) and the report goes on.
 
 Movements are recomputed in process from the recorded theta (the simulators are deterministic).
 matplotlib runs with the Agg backend (no display needed).
@@ -142,91 +141,10 @@ def plot_learning_curves(runs: list[Any], initial: list[float], path: Path) -> P
     return path
 
 
-def _rollout_states(task: Any, theta: Any) -> Any:
-    import numpy as np
-
-    cfg = task.dmp_config
-    return task.simulate(np.broadcast_to(theta, (cfg.n_steps, cfg.n_dofs, cfg.n_bases)))
-
-
-def plot_viapoint_movement(run: Any, task: Any, path: Path) -> Path:
-    """Initial vs learned end-effector path, the learned arm drawn stroboscopically."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from pi2_sim.viapoint import end_effector, joint_positions
-
-    cfg = task.dmp_config
-    first = run.accepted()[(0, -1)][0]
-    y0 = task.trajectory(_rollout_states(task, _theta(first, cfg.n_dofs, cfg.n_bases)))
-    y1 = task.trajectory(_rollout_states(task, _theta(run.updates[-1], cfg.n_dofs, cfg.n_bases)))
-    ee0, ee1 = end_effector(y0), end_effector(y1)
-    fig, ax = plt.subplots(figsize=(5, 5))
-    for i in range(0, len(y1), max(1, len(y1) // 10)):
-        pts = joint_positions(y1[i])
-        ax.plot(pts[:, 0], pts[:, 1], color="0.65", lw=0.8)
-    ax.plot(ee0[:, 0], ee0[:, 1], "k--", label="initial")
-    ax.plot(ee1[:, 0], ee1[:, 1], "b-", label=f"learned (update {int(run.updates[-1].update) + 1})")
-    via = getattr(getattr(task, "config", None), "via_point", None)
-    if via is not None:
-        ax.plot(*via, "r*", ms=12, label="via-point")
-        ax.plot(*ee1[task.via_index], "bo", ms=4)
-    ax.set_aspect("equal")
-    ax.set_title(f"{cfg.n_dofs}-DOF arm: {run.path.name}")
-    ax.legend(fontsize=8, loc="lower left")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
-
-
-def dog_movement(run: Any, task: Any, out: Path, video: bool, notes: list[str]) -> list[Path]:
-    """Initial and learned jump with pi2_sim.render's strip/video functions (if this build has them)."""
-    try:
-        from pi2_sim import render
-    except ImportError as exc:
-        notes.append(f"{run.path.name}: no dog pictures: pi2_sim.render is not available in this build "
-                     f"({exc})")
-        return []
-    cfg = task.dmp_config
-    first = run.accepted()[(0, -1)][0]
-    thetas = {"initial": _theta(first, cfg.n_dofs, cfg.n_bases),
-              "learned": _theta(run.updates[-1], cfg.n_dofs, cfg.n_bases)}
-    written: list[Path] = []
-    pair = getattr(render, "render_dog_strip", None)
-    strip = getattr(render, "render_strip", None)
-    vid = getattr(render, "render_video", None)
-    try:
-        if pair is not None:  # one figure: initial and learned rows at the same times (paper Fig. 3)
-            p = out / f"dog_{run.path.name}.png"
-            pair(thetas["initial"], thetas["learned"], p, labels=("initial", "learned"), task=task)
-            written.append(p)
-        elif strip is not None:
-            for name, theta in thetas.items():
-                p = out / f"dog_{run.path.name}_{name}.png"
-                strip(task, theta, p)
-                written.append(p)
-        else:
-            notes.append(f"{run.path.name}: pi2_sim.render has no strip function; no dog picture")
-        if video:
-            if vid is None:
-                notes.append(f"{run.path.name}: pi2_sim.render has no render_video; no dog video")
-            else:
-                for name, theta in thetas.items():
-                    p = out / f"dog_{run.path.name}_{name}.mp4"
-                    vid(task, theta, p)
-                    written.append(p)
-    except Exception as exc:  # a drawing failure must not lose the rest of the report
-        notes.append(f"{run.path.name}: dog picture failed: {type(exc).__name__}: {exc}")
-    return written
-
-
 def run(args: argparse.Namespace) -> int:
     from pi2_ros.recording.reader import BagError
     from pi2_ros.recording.run import load_run
-    from pi2_sim.tasks import make_task
+    from pi2_ros.tasks import make_task, task_spec
 
     try:
         runs = [load_run(p) for p in args.paths]
@@ -251,13 +169,18 @@ def run(args: argparse.Namespace) -> int:
             if not r.updates or (0, -1) not in r.accepted():
                 notes.append(f"{r.path.name}: no movement picture (no recorded update or initial evaluation)")
                 continue
+            cfg = task.dmp_config
+            thetas = {"initial": _theta(r.accepted()[(0, -1)][0], cfg.n_dofs, cfg.n_bases),
+                      f"learned (update {int(r.updates[-1].update) + 1})":
+                          _theta(r.updates[-1], cfg.n_dofs, cfg.n_bases)}
             try:
-                if r.config.task == "viapoint":
-                    written.append(plot_viapoint_movement(r, task, out / f"movement_{r.path.name}.png"))
-                elif r.config.task == "dog":
-                    written += dog_movement(r, task, out, args.video, notes)
-                else:
-                    notes.append(f"{r.path.name}: no movement picture for task {r.config.task!r}")
+                spec = task_spec(r.config.task)
+                files = spec.render_movement(task, thetas, out / f"movement_{r.path.name}", args.video)
+                written += files
+                if not files:
+                    notes.append(f"{r.path.name}: task {r.config.task!r} draws no movement pictures")
+            except Exception as exc:  # a drawing failure must not lose the rest of the report
+                notes.append(f"{r.path.name}: movement picture failed: {type(exc).__name__}: {exc}")
             finally:
                 close = getattr(task, "close", None)
                 if close is not None:

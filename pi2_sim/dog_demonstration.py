@@ -30,7 +30,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from pi2_sim import dog as D
+from pi2_sim import dog_scene as D
 
 MOVEMENT_S = 1.0  # the DMP's duration; the roll-out holds the end pose for the rest of D.DURATION_S
 

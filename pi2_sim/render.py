@@ -4,12 +4,13 @@ pybullet DIRECT mode with ``getCameraImage(..., renderer=ER_TINY_RENDERER)`` (CP
 looks at the gap from the side (from -y), so forward progress is left to right.  MP4 through imageio +
 imageio-ffmpeg (which ships its own ffmpeg binary).
 
-Functions a report command can call:
+Functions:
 
 * ``render_dog_strip(theta_before, theta_after, path)`` -- two rows of snapshots at the same times;
 * ``render_dog_video(theta, path)`` -- the whole 2 s roll-out at 30 frames per second;
-* ``render_strip(task, theta, path)`` / ``render_video(task, theta, path)`` -- one roll-out, the form
-  ``pi2 report`` calls.
+* ``render_strip(task, theta, path)`` / ``render_video(task, theta, path)`` -- one roll-out;
+* ``movement_pictures(task, thetas, stem, video)`` -- the dog task's ``render`` hook, which ``pi2 report``
+  calls.
 """
 
 from __future__ import annotations
@@ -19,7 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pi2_sim import dog as D
+from pi2_sim import dog_scene as D
+from pi2_sim.dog import DogTask
 
 __all__ = [
     "STRIP_TIMES",
@@ -70,7 +72,7 @@ def render_dog_frames(
     every: int | None = None,
     width: int = 320,
     height: int = 240,
-    task: D.DogTask | None = None,
+    task: DogTask | None = None,
 ) -> tuple[list[np.ndarray], dict[str, float]]:
     """Run the noiseless roll-out of ``theta`` (12, n_bases) and grab frames.
 
@@ -81,7 +83,7 @@ def render_dog_frames(
         (frames as (height, width, 3) uint8, the roll-out's measurements).
     """
     own = task is None
-    task = D.DogTask() if own else task
+    task = DogTask() if own else task
     try:
         theta = task.check_parameters(theta)
         steps: set[int] = set()
@@ -149,11 +151,11 @@ def render_dog_strip(
     path: str | Path,
     times: Sequence[float] = STRIP_TIMES,
     labels: tuple[str, str] = ("before learning", "after learning"),
-    task: D.DogTask | None = None,
+    task: DogTask | None = None,
 ) -> Path:
     """Two rows of snapshots (before / after) at ``times``, like the paper's Fig. 3; writes a PNG."""
     own = task is None
-    task = D.DogTask() if own else task
+    task = DogTask() if own else task
     try:
         rows = [render_dog_frames(th, times=times, task=task) for th in (theta_before, theta_after)]
     finally:
@@ -163,11 +165,11 @@ def render_dog_strip(
 
 
 def render_strip(
-    task: D.DogTask | None, theta: np.ndarray, path: str | Path, times: Sequence[float] = STRIP_TIMES
+    task: DogTask | None, theta: np.ndarray, path: str | Path, times: Sequence[float] = STRIP_TIMES
 ) -> Path:
     """One row of snapshots of ``theta``'s roll-out (the form ``pi2 report`` calls: task, theta, path)."""
     own = task is None
-    task = D.DogTask() if own else task
+    task = DogTask() if own else task
     try:
         rows = [render_dog_frames(theta, times=times, task=task)]
     finally:
@@ -182,7 +184,7 @@ def render_dog_video(
     fps: int = 30,
     width: int = 320,
     height: int = 240,
-    task: D.DogTask | None = None,
+    task: DogTask | None = None,
 ) -> Path:
     """The noiseless 2 s roll-out of ``theta`` as an MP4 (or GIF, by the suffix of ``path``)."""
     import imageio.v2 as imageio
@@ -200,6 +202,25 @@ def render_dog_video(
     return path
 
 
-def render_video(task: D.DogTask | None, theta: np.ndarray, path: str | Path) -> Path:
+def render_video(task: DogTask | None, theta: np.ndarray, path: str | Path) -> Path:
     """``render_dog_video`` in the form ``pi2 report`` calls (task, theta, path)."""
     return render_dog_video(theta, path, task=task)
+
+
+def movement_pictures(task: DogTask, thetas: dict[str, np.ndarray], stem: Path,
+                      video: bool = False) -> list[Path]:
+    """The dog task's ``render`` hook (pi2_sim/tasks.py), which ``pi2 report`` calls: one strip with a row
+    per policy at the same times (``stem``.png; the first two policies), and with ``video`` one MP4 each
+    (``stem``_<label>.mp4)."""
+    labels = list(thetas)[:2]
+    path = stem.with_name(stem.name + ".png")
+    if len(labels) == 2:
+        written = [render_dog_strip(thetas[labels[0]], thetas[labels[1]], path, labels=(labels[0], labels[1]),
+                                    task=task)]
+    else:
+        written = [render_strip(task, thetas[labels[0]], path)]
+    if video:
+        for label, theta in thetas.items():
+            name = "".join(c if c.isalnum() else "_" for c in label)
+            written.append(render_video(task, theta, stem.with_name(f"{stem.name}_{name}.mp4")))
+    return written

@@ -7,13 +7,13 @@ import pytest
 
 pytest.importorskip("pybullet")
 
-from pi2_sim import dog as D
 from pi2_sim import render
+from pi2_sim.dog import DogTask
 
 
 @pytest.fixture(scope="module")
 def task():
-    t = D.DogTask()
+    t = DogTask()
     yield t
     t.close()
 

@@ -10,11 +10,11 @@ pytest.importorskip("rclpy")
 from test_recording import sample_messages, write_bag
 
 from pi2_msgs.msg import PolicyUpdate, RunInfo
+from pi2_ros.config import RunConfig
 from pi2_ros.contract import CONTRACT_VERSION, RequestContext, request_to_msg, result_to_msg
 from pi2_ros.core.task import RolloutRequest, run_rollout
-from pi2_ros.run_config import RunConfig
+from pi2_ros.tasks import make_task
 from pi2_ros.topics import REQUESTS, RESULTS, RUN_INFO, UPDATES
-from pi2_sim.tasks import make_task
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -68,13 +68,8 @@ def test_report_compares_bags_and_draws_the_movements(tmp_path, capsys):
     assert "| dog_a | dog-test | dog | pi2 | 1 | 1 |" in summary
     final = rows[0].split(" | ")[8]
     assert float(final) == 7.0  # the last update's noiseless cost (10 - 3)
-    # the dog: pictures when pi2_sim.render is there, otherwise a note saying so
-    import importlib.util
-
-    if importlib.util.find_spec("pi2_sim.render") is not None:
-        assert (out / "dog_dog_a.png").read_bytes()[:8] == PNG  # initial and learned rows
-    else:
-        assert "pi2_sim.render is not available" in summary
+    # the dog, drawn by its own render hook: initial and learned rows
+    assert (out / "movement_dog_a.png").read_bytes()[:8] == PNG
 
 
 def test_report_without_movements_is_just_curves_and_table(tmp_path, capsys):

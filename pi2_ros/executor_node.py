@@ -1,0 +1,90 @@
+"""The executor node for any installed task: runs roll-out requests in-process and returns their cost streams.
+
+``ros2 run pi2_ros executor --ros-args -p task:=NAME`` serves task NAME, any task a package registers
+(:mod:`pi2_ros.tasks`); with ``task`` unset it serves every installed task. ``ros2 run pi2_sim arm_sim`` and
+``dog_sim`` are this node for the via-point arm and the dog. The node is thin: :mod:`pi2_ros.contract`
+turns a request into core objects (refusing a malformed one with a result that says why),
+:func:`pi2_ros.core.task.run_rollout` executes it, and the contract turns the result back into a message.
+Topics and QoS are described in msg_defs/README.md.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import time
+
+from rclpy.node import Node
+
+from pi2_msgs.msg import ExecutorStatus, RolloutRequest, RolloutResult
+from pi2_ros.contract import CONTRACT_VERSION, ContractError, accept_request, refused_result, result_to_msg
+from pi2_ros.core.task import run_rollout
+from pi2_ros.node_main import run_node
+from pi2_ros.parameters import Param, ParameterError, declare_all
+from pi2_ros.rollout_endpoint import RolloutEndpoint
+from pi2_ros.tasks import TaskCache, registered, task_spec
+from pi2_ros.topics import STATUS, STATUS_QOS
+
+PARAMS = [
+    Param("task", "", "task to serve, any installed one; empty: every installed task"),
+    Param("executor_id", "", "unique id of this executor; empty: <node name>_<host>_<pid>"),
+    Param("heartbeat_period", 0.5, "seconds between two ExecutorStatus messages", low=0.01, high=60.0),
+]
+
+
+class TaskExecutorNode(Node):
+    """Serves roll-out requests for its ``task`` parameter's task (or ``task``, when given, fixes it).
+
+    Raises:
+        ParameterError: the task is not installed (the message lists the installed ones).
+    """
+
+    def __init__(self, node_name: str = "executor", task: str | None = None) -> None:
+        super().__init__(node_name)
+        p = declare_all(self, PARAMS)
+        self.executor_id = p["executor_id"] or f"{node_name}_{socket.gethostname()}_{os.getpid()}"
+        name = task or p["task"]
+        if name:
+            try:
+                task_spec(name)
+            except ValueError as exc:
+                raise ParameterError(f"parameter 'task': {exc}") from exc
+        self.tasks = [name] if name else sorted(registered())
+        self.heartbeat_period = p["heartbeat_period"]
+        self._task_for = TaskCache()
+        self._done = 0
+        self._status = self.create_publisher(ExecutorStatus, STATUS, STATUS_QOS)
+        RolloutEndpoint(self, self._serve)
+        self.create_timer(self.heartbeat_period, self._announce)
+        self._announce()
+        self.get_logger().info(f"executor {self.executor_id} ready for tasks {self.tasks}")
+
+    def _announce(self, state: int = ExecutorStatus.STATE_IDLE) -> None:
+        self._status.publish(ExecutorStatus(
+            contract_version=CONTRACT_VERSION, executor_id=self.executor_id, tasks=self.tasks,
+            kind="simulation", host=socket.gethostname(), pid=os.getpid(), state=state,
+            rollouts_done=self._done, heartbeat_period=self.heartbeat_period,
+            stamp=self.get_clock().now().to_msg(),
+        ))
+
+    def _serve(self, m: RolloutRequest) -> RolloutResult | None:
+        """Run one request meant for this executor (a refused result for a malformed one)."""
+        if m.executor_id and m.executor_id != self.executor_id:
+            return None
+        t0 = time.perf_counter()
+        try:
+            request, context, task = accept_request(m, self.tasks, self._task_for)
+        except ContractError as exc:
+            self.get_logger().warning(f"refused roll-out {m.update}/{m.rollout} of run {m.run_id!r}: {exc}")
+            return refused_result(m, self.executor_id, str(exc))
+        result = run_rollout(task, request, keep_trajectory=context.return_trajectory)
+        self._done += 1
+        elapsed = time.perf_counter() - t0
+        return result_to_msg(result, self.executor_id, context.attempt, elapsed)
+
+
+DESCRIPTION = "Executor node for any installed task: runs roll-outs in-process (Task.simulate)."
+
+
+def main() -> int:
+    return run_node(TaskExecutorNode, "pi2_ros executor", DESCRIPTION, PARAMS)
