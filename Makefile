@@ -10,7 +10,7 @@ STAMPS := .stamps
 MSG_SOURCES := $(shell find msg_defs -type f -not -name '*.md')
 # A real (not editable) install: ros2 run, the tests and the user all run the same installed copy, and
 # pip's editable mode would not install the ament index files and lib/<pkg>/ executables (data_files).
-PROJECT_SOURCES := setup.py $(shell find pi2_ros pi2_sim tools/ros2_run -type f -not -name '*.pyc' 2>/dev/null)
+PROJECT_SOURCES := setup.py $(shell find pi2_ros pi2_sim tools/ros2_run tools/prefix -not -type d -not -name '*.pyc' 2>/dev/null)
 # Keep ROS traffic on this machine (see docs/setup.md).
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export AMENT_PREFIX_PATH := $(VENV)

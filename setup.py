@@ -13,6 +13,7 @@ from setuptools import find_packages, setup
 NODES = {
     "pi2_ros": {
         "learner": "pi2_ros.learner_node:main",
+        "executor": "pi2_ros.executor_node:main",
         "hardware_executor": "pi2_ros.executors.hardware.node:main",
         "fake_robot": "pi2_ros.fake_robot:main",
     },
@@ -33,6 +34,7 @@ def _data_files() -> list[tuple[str, list[str]]]:
         ("share/ament_index/resource_index/packages",
          ["resource/pi2", "resource/pi2_ros", "resource/pi2_sim"]),
         ("share/pi2", ["package.xml"]),
+        ("", ["tools/prefix/setup.bash"]),  # <prefix>/setup.bash: source it as a colcon install's
     ]
     for package in NODES:
         files.append((f"share/{package}", [f"{package}/package.xml"]))
@@ -50,11 +52,14 @@ setup(
     description="PI2 learning of DMP policies on ROS 2 Jazzy: learner and executor nodes, MCAP recording",
     python_requires=">=3.11,<3.12",
     packages=find_packages(include=["pi2_ros", "pi2_ros.*", "pi2_sim", "pi2_sim.*"]),
-    package_data={"pi2_ros": ["package.xml", "config/*", "launch/*"], "pi2_sim": ["package.xml"]},
+    package_data={"pi2_ros": ["package.xml", "config/*", "launch/*"],
+                  "pi2_sim": ["package.xml", "recommended.yaml"]},
     data_files=_data_files(),
     install_requires=["numpy", "pyyaml", "matplotlib", "pybullet", "rosbags", "mcap", "cma"],
     entry_points={
         "console_scripts": ["pi2 = pi2_ros.cli:main"]
         + [f"{_console_name(p, e)} = {target}" for p, exes in NODES.items() for e, target in exes.items()],
+        # pi2_sim's tasks, registered as any package registers its own (pi2_ros/tasks.py)
+        "pi2.tasks": ["viapoint = pi2_sim.tasks:VIAPOINT", "dog = pi2_sim.tasks:DOG"],
     },
 )
