@@ -38,6 +38,9 @@ $(STAMPS)/msgs: $(STAMPS)/deps $(MSG_SOURCES)
 	@touch $@
 
 $(STAMPS)/project: $(STAMPS)/msgs $(PROJECT_SOURCES)
+	@# setuptools builds in build/lib and keeps what is there: a module deleted or moved in the source would
+	@# still be installed from an earlier build
+	rm -rf build/lib build/bdist.*
 	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation --force-reinstall .
 	@touch $@
 

@@ -14,7 +14,7 @@ from pi2_ros.core.task import Task, scores_joint_states
 from pi2_ros.executors.hardware.joint_states import JointStateBuffer
 from pi2_ros.executors.hardware.motion import JointLimits, check_limits, integrate_at_rate, return_profile
 from pi2_ros.executors.hardware.safety import Safety
-from pi2_sim.tasks import make_task
+from pi2_ros.tasks import make_task
 
 PARAMS_2DOF = {"n_dofs": 2}
 

@@ -24,7 +24,8 @@ from test_training_ros import RUN, in_process_curve
 from pi2_ros.bench import netns
 from pi2_ros.recording.reader import open_bag
 from pi2_ros.topics import REQUEST_BATCHES, RESULT_BATCHES, UPDATES
-from pi2_ros.train import CONFIG_DIR
+
+CONFIG_DIR = Path(__file__).resolve().parent.parent / "pi2_ros" / "config"
 
 REASON = netns.unavailable()
 pytestmark = pytest.mark.skipif(REASON is not None, reason=f"cannot emulate hosts here: {REASON}")

@@ -4,8 +4,8 @@ learning rates, as the paper tuned them per task).
 For every value of ``--param`` and every updater and DOF count, run the via-point benchmark of
 :mod:`pi2_ros.bench.viapoint` (same options, same roll-out budget) with that keyword set, and report the final
 cost mean +- std over the seeds; the best value per (updater, DOF count) is the lowest mean final cost among
-the runs that stayed finite.  The tuned values are stored in the code by hand (e.g.
-:data:`pi2_ros.core.updaters.gradient.TUNED_LEARNING_RATES`) with the sweep's figures in docs/updaters.md.
+the runs that stayed finite.  The tuned values are written by hand into the task's recommended settings
+(pi2_sim/recommended.yaml), with the sweep's figures in docs/updaters.md.
 
 Example::
 

@@ -49,8 +49,8 @@ from pi2_ros.executors.hardware.safety import Safety
 from pi2_ros.node_main import run_node
 from pi2_ros.parameters import Param, ParameterError, declare_all
 from pi2_ros.rollout_endpoint import RolloutEndpoint
+from pi2_ros.tasks import make_task
 from pi2_ros.topics import STATUS, STATUS_QOS
-from pi2_sim.tasks import make_task
 
 __all__ = ["PARAMS", "HardwareExecutorNode", "main"]
 
