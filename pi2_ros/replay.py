@@ -44,9 +44,9 @@ def rerun(path: str, out: Any = None, quiet: bool = False) -> tuple[int, int]:
 
     import numpy as np
 
+    from pi2_ros.config import RunConfig
     from pi2_ros.contract import ContractError, request_from_msg
     from pi2_ros.core.task import run_rollout
-    from pi2_ros.config import RunConfig
     from pi2_ros.recording.reader import BagError
     from pi2_ros.recording.run import check_config, load_run
     from pi2_ros.tasks import make_task

@@ -125,9 +125,12 @@ def run(args: argparse.Namespace) -> int:
             args.task = load_run(args.resume, topics=()).run_info.task
         except BagError as exc:
             raise SystemExit(f"pi2 train: --resume: {exc}") from exc
-        if args.task not in EXECUTORS:  # a name from the bag picks a known task, never a file
-            raise SystemExit(f"pi2 train: --resume: {args.resume}: the recorded task {args.task!r} is not "
-                             f"one of {', '.join(sorted(EXECUTORS))}")
+        from pi2_ros.tasks import task_spec
+
+        try:  # a name from the bag picks a registered task, never a file
+            task_spec(args.task)
+        except ValueError as exc:
+            raise SystemExit(f"pi2 train: --resume: {args.resume}: the recorded task: {exc}") from exc
         args.bag = args.bag or default_bag(args.resume)
         print(f"pi2 train: resuming {args.resume}, recording to {args.bag}", flush=True)
     if args.bag is not None:  # before anything starts: a bag that cannot be written fails now, in one line

@@ -50,8 +50,8 @@ def test_an_executor_answers_the_runs_in_turn_not_first_come_first_served(tmp_pa
     from pi2_msgs.msg import RolloutRequestBatch, RolloutResultBatch
     from pi2_ros.contract import RequestContext, request_batch, request_to_msg
     from pi2_ros.core.task import RolloutRequest
+    from pi2_ros.tasks import make_task
     from pi2_ros.topics import REQUEST_BATCHES, RESULT_BATCHES, WORK_QOS
-    from pi2_sim.tasks import make_task
 
     task = make_task("viapoint", {"n_dofs": 10})
     cfg = task.dmp_config

@@ -121,7 +121,7 @@ def _counts(out: dict[str, Any]) -> tuple[int, int]:
 def in_process(case: str, args: argparse.Namespace, n_runs: int) -> dict[str, Any]:
     """Every seed's run in this process, serially, timed: the reference curves and t_r, s_learner."""
     from pi2_ros.core.executors import SerialExecutor
-    from pi2_sim.tasks import make_task
+    from pi2_ros.tasks import make_task
 
     task_name, fn, runs, params = _case_runs(case, args, n_runs)
     curves, per_run = [], []

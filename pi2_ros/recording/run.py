@@ -153,14 +153,8 @@ def _numbers(value: object, where: str) -> Iterator[tuple[str, object]]:
 
 def _registered(name: str) -> None:
     """Raise ValueError unless ``name`` is a registered task (looked up by name: it never becomes a path)."""
-    try:
-        from pi2_ros.tasks import task_spec
-    except ImportError:  # the registry of a build without task plugins
-        from pi2_sim.tasks import TASKS
+    from pi2_ros.tasks import task_spec
 
-        if name not in TASKS:
-            raise ValueError(f"unknown task {name!r}; known tasks: {', '.join(sorted(TASKS))}") from None
-        return
     task_spec(name)
 
 
