@@ -2,7 +2,7 @@
 
 Why not a topic or a service: every node on the ROS domain can publish on any topic and call any service,
 and Jazzy's rclpy does not say who sent a message, so ``~/arm`` over DDS would arm the robot for anyone
-(a rogue node re-armed it 0.3 s after an abort that way). A secret sent over the domain is no better: every
+(a moment after its operator aborted it). A secret sent over the domain is no better: every
 node may subscribe to the same topic (or the service's request topic) and read it. So the executor draws a
 one-time code and shows it only on its terminal, never through the ROS logger (whose lines go out on
 ``/rosout``); the operator types it back into the executor's standard input. Only someone at that
