@@ -360,13 +360,12 @@ def test_abort_stops_motion_and_refuses_until_armed_at_the_console(tmp_path, ope
         operator.wait_for_executor(executor, robot)
         msg, _, task = _request(SLOW, 0)
         operator.send(msg)
-        # Abort 0.8 s into the 3 s roll-out, timed from the trajectory's own start stamp (the test's view of
-        # the joint states may lag under load, the stamp does not).
+        # Abort once the robot is well on its way (joint2 past 0.1 rad of the 3 s roll-out's 1.57), judged
+        # by the robot's own joint states: on a loaded machine the controller may start late.
         assert operator.spin_until(lambda: len(operator.trajectories) == 1, 10)
-        stamp = operator.trajectories[0].header.stamp
-        t_start = stamp.sec + stamp.nanosec * 1e-9
         clock = operator.node.get_clock()
-        assert operator.spin_until(lambda: clock.now().nanoseconds * 1e-9 >= t_start + 0.8, 5)
+        moving = lambda: operator.states and operator.states[-1][1][1] > 0.1  # noqa: E731
+        assert operator.spin_until(moving, 10), robot.output()
         operator.abort_pub.publish(Empty())
         t_abort = time.monotonic()
         t_abort_clock = clock.now().nanoseconds * 1e-9
@@ -378,9 +377,7 @@ def test_abort_stops_motion_and_refuses_until_armed_at_the_console(tmp_path, ope
         assert len(hold.points) == 1 and np.allclose(hold.points[0].velocities, 0)
         assert _duration(hold) <= 0.05 + 1e-9
         stopped_at = np.array(hold.points[0].positions)
-        # It had moved (by the robot's own joint states before the abort), and stopped far from the goal.
-        before_abort = [s[1][1] for s in operator.states if s[0] <= t_abort_clock]
-        assert max(before_abort) > 0.05 and stopped_at[1] < task.goal[1] - 0.3, (before_abort, stopped_at)
+        assert stopped_at[1] < task.goal[1] - 0.3, stopped_at  # it stopped far from the goal
         # Motion stopped: the joint states stamped 0.2 s to 0.4 s after the abort stay where the hold put it
         # (selected by stamp, so a test process slowed by load still judges the right samples).
         after = lambda a, b: [s[1] for s in operator.states if a <= s[0] - t_abort_clock <= b]  # noqa: E731
