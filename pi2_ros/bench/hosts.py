@@ -218,10 +218,7 @@ def over_hosts(
 
 
 def _update_s(out: dict[str, Any], wall_s: float) -> float:
-    """A run's time per update [s]: the median over its updates where the run reports it (the arm), else
-    its wall time over its updates (the dog)."""
-    if out.get("update_time_ms") is not None:
-        return out["update_time_ms"] / 1e3
+    """A run's wall time per update [s] (its first update, of 10 roll-outs, included: alike on both sides)."""
     return wall_s / _counts(out)[0]
 
 
