@@ -310,6 +310,19 @@ def amdahl(
     ]
 
 
+def projections(rollout_s: float, learner_serial_s: float, ros_serial_s: float, hosts: list[int],
+                runs: list[int]) -> dict[str, Any]:
+    """:func:`amdahl` for every run count with two serial parts: the learner's own work per update
+    measured in-process (what a learner host with a core of its own pays), and T_1 - k t_r over ROS (what
+    this machine paid, transport and contention for its cores included)."""
+    return {
+        "learner_serial": {str(r): amdahl(rollout_s, learner_serial_s, hosts, r) for r in runs},
+        "ros_serial": {str(r): amdahl(rollout_s, ros_serial_s, hosts, r) for r in runs},
+        "serial_s": {"learner_serial": learner_serial_s, "ros_serial": ros_serial_s},
+        "rollout_s": rollout_s,
+    }
+
+
 def run(args: argparse.Namespace) -> int:
     from pi2_ros.bench.netns import unavailable
 
@@ -354,7 +367,7 @@ def run(args: argparse.Namespace) -> int:
         row["ros_update_s_1_host"] = t1
         row["serial_s_per_update_over_ros"] = serial
         hosts = sorted({1, 2, 3, 4, 6, 8, 16, 32, 64, *args.hosts})
-        row["amdahl"] = {str(r): amdahl(t_r, serial, hosts, r) for r in args.runs}
+        row["amdahl"] = projections(t_r, s_learner, serial, hosts, args.runs)
         g = ys["ros_1_host_over_in_process"]
         print(
             f"  over ROS, 1 host: update {1e3 * t1:.1f} ms; / in-process {g['ratio']:.3f} (90 % interval "
@@ -369,9 +382,9 @@ def run(args: argparse.Namespace) -> int:
                 f"roll-out / that: {c['median']:.2f}x (90 % interval {c['low_90']:.2f}-{c['high_90']:.2f})",
                 flush=True,
             )
-        for r, proj in row["amdahl"].items():
+        for r, proj in row["amdahl"]["learner_serial"].items():
             print(
-                f"  Amdahl, {r} run(s): "
+                f"  Amdahl (learner's serial work), {r} run(s): "
                 + ", ".join(
                     f"{p['hosts']} hosts {p['rollouts_per_s']:.0f}/s ({p['speedup_over_1_host']:.1f}x)"
                     for p in proj
