@@ -138,7 +138,8 @@ def test_arm_across_hosts_through_partitions(network, tmp_path):
 def test_learner_cut_off_longer_than_its_wait_fails_clearly_with_a_valid_bag(network, tmp_path):
     net = network(["learner", "exec1"])
     bag = tmp_path / "bag"
-    params = {**RUN, "n_updates": 100_000, "executor_wait": 3.0, "bag": str(bag)}
+    # an exponential schedule does not depend on n_updates: the run's curve so far is that of a shorter run
+    params = {**RUN, "n_updates": 100_000, "schedule": "exponential", "executor_wait": 3.0, "bag": str(bag)}
     learner = start_learner(net, tmp_path, **params)
     start_executor(net, "exec1", tmp_path)
     wait_for_count(learner, "update 3/", 1, 120)
