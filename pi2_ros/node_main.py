@@ -36,7 +36,15 @@ def run_node(
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    rclpy.init(args=argv)
+    try:
+        rclpy.init(args=argv)
+    except RuntimeError as exc:  # rcl refuses the command line (rclpy's RCLError is a RuntimeError)
+        hint = ""
+        if "parameter override" in str(exc):
+            hint = (" (a JSON value such as task_params must reach ROS as one quoted text: "
+                    "-p \"task_params:='{\\\"n_dofs\\\": 2}'\")")
+        print(f"{executable}: cannot parse the ROS arguments: {exc}{hint}", file=sys.stderr)
+        return 2
     node = None
     try:
         node = make_node()

@@ -27,7 +27,8 @@ import numpy as np
 from pi2_ros.core.task import Task
 
 __all__ = [
-    "ENTRY_POINT_GROUP", "TaskCache", "TaskSpec", "make_task", "recommended", "registered", "task_spec",
+    "ENTRY_POINT_GROUP", "TaskCache", "TaskSpec", "make_task", "recommended", "registered", "rescan",
+    "task_spec",
 ]
 
 ENTRY_POINT_GROUP = "pi2.tasks"
@@ -94,6 +95,12 @@ def _loaded() -> tuple[dict[str, TaskSpec], dict[str, str]]:
             continue
         specs[ep.name] = spec
     return specs, broken
+
+
+def rescan() -> None:
+    """Read the entry points again (they are read once per process): after a package was installed, or its
+    folder put on ``sys.path``, in this process."""
+    _loaded.cache_clear()
 
 
 def registered() -> dict[str, TaskSpec]:

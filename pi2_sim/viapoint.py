@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pi2_ros.core.dmp import DMP, DMPConfig, DMPTrajectory, min_jerk
-from pi2_ros.core.measured import measured_derivatives, resample
+from pi2_ros.core.measured import measured_trajectory
 from pi2_ros.core.task import CostTerms, Task
 
 __all__ = [
@@ -202,18 +202,10 @@ class ViaPointTask(Task):
 
     def cost_from_joint_states(self, parameters: np.ndarray, times: np.ndarray, positions: np.ndarray,
                                velocities: np.ndarray | None) -> CostTerms:
-        """:meth:`cost` of the measured joint angles, resampled onto the DMP grid t_0 .. t_N.
-
-        The angles' derivatives are taken as the DMP integrator takes them (:func:`measured_derivatives`);
-        the forcing term and the phase are policy quantities, not measured ones: they are the commanded
-        ones (they enter the cost only with ``acc_term="forcing"``).
-        """
-        n, dt = self.dmp_config.n_steps, self.dmp_config.dt
-        y, yd = resample(times, positions, velocities, np.arange(n + 1) * dt)
-        commanded = self.simulate(parameters)
-        y, yd, ydd = measured_derivatives(y, dt, None if yd is None else yd[0])
-        return self.cost(DMPTrajectory(t=commanded.t, y=y, yd=yd, ydd=ydd, forcing=commanded.forcing,
-                                       x=commanded.x))
+        """:meth:`cost` of the measured joint angles on the DMP grid (:func:`measured_trajectory`; the
+        forcing term, which enters the cost only with ``acc_term="forcing"``, is the commanded one)."""
+        return self.cost(measured_trajectory(self._dmp, self.start, self.goal, parameters, times, positions,
+                                             velocities))
 
     def cost_breakdown(self, theta: np.ndarray) -> dict[str, float]:
         """Noiseless cost of ``theta`` split into via-point, acceleration and control (theta) terms."""

@@ -37,7 +37,9 @@ def overlay(tmp_path_factory):
 
 
 @pytest.mark.timeout(400)
-def test_a_task_from_another_package_trains_over_ros_with_pi2_train(tmp_path, overlay):
+def test_a_task_from_another_package_trains_over_ros_with_pi2_train(tmp_path, overlay, monkeypatch):
+    from pi2_ros import tasks
+
     prefix, env = overlay
     assert (prefix / "share/ament_index/resource_index/packages/pi2_throw").is_file()
     bag = tmp_path / "throw"
@@ -45,7 +47,13 @@ def test_a_task_from_another_package_trains_over_ros_with_pi2_train(tmp_path, ov
                           "--log-dir", str(tmp_path / "logs")], env=env, capture_output=True, text=True,
                          timeout=300)
     assert out.returncode == 0, out.stdout + out.stderr
-    run = load_run(bag)
+    monkeypatch.syspath_prepend(str(prefix))  # this process reads the bag: it needs the task too
+    tasks.rescan()
+    try:
+        run = load_run(bag)
+    finally:
+        monkeypatch.undo()
+        tasks.rescan()
     assert run.config.task == "throw" and run.run_info.task == "throw"
     assert run.config.exploration.sigma == 100.0  # the example's own recommended settings
     costs = [c for _, c in run.curve()]
@@ -59,3 +67,23 @@ def test_an_unknown_task_is_refused_with_the_installed_ones(overlay):
                          timeout=120)
     assert out.returncode != 0
     assert "unknown task 'nope'; installed tasks: dog, throw, viapoint" in out.stderr
+
+
+def test_the_throw_scores_a_tracked_roll_out_from_joint_states_as_simulated(monkeypatch):
+    """Its Task.cost_from_joint_states hook (what the hardware executor calls) on joint states measured on
+    the DMP grid gives the simulated roll-out's cost."""
+    import numpy as np
+
+    monkeypatch.syspath_prepend(str(EXAMPLE))
+    from pi2_throw.task import ThrowTask
+
+    task = ThrowTask()
+    cfg = task.dmp_config
+    parameters = np.broadcast_to(task.initial_theta(), (cfg.n_steps, cfg.n_dofs, cfg.n_bases))
+    simulated = task.simulate(parameters)
+    times = np.arange(cfg.n_steps + 1) * cfg.dt
+    positions = np.vstack([simulated.y, simulated.y[-1:] + simulated.yd[-1:] * cfg.dt])
+    measured = task.cost_from_joint_states(parameters, times, positions, None)
+    expected = task.cost(simulated)
+    assert measured.measurements["landing_x"] == pytest.approx(expected.measurements["landing_x"], rel=1e-12)
+    assert np.sum(measured.state_costs) == pytest.approx(np.sum(expected.state_costs), rel=1e-6)

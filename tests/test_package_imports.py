@@ -44,7 +44,7 @@ def test_pi2_ros_imports_nothing_from_pi2_sim():
     assert not offenders, offenders
 
 
-@pytest.mark.parametrize("package", ["pi2_sim"])
+@pytest.mark.parametrize("package", ["pi2_ros", "pi2_sim"])
 def test_no_import_circle(package):
     graph = _graph(package)
     seen: dict[str, int] = {}  # 1: on the current path, 2: done

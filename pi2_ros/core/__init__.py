@@ -26,7 +26,7 @@ from pi2_ros.core.exploration import (
     make_schedule,
 )
 from pi2_ros.core.learner import Callback, Learner, LearnerConfig, LearnerState, UpdateInfo
-from pi2_ros.core.measured import measured_derivatives, resample
+from pi2_ros.core.measured import measured_derivatives, measured_trajectory, resample
 from pi2_ros.core.pi2 import PI2Result, Projection, pi2_update, projection_coefficients
 from pi2_ros.core.task import (
     CostTerms,
@@ -78,6 +78,7 @@ __all__ = [
     "make_schedule",
     "make_updater",
     "measured_derivatives",
+    "measured_trajectory",
     "min_jerk",
     "pi2_update",
     "projection_coefficients",

@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["measured_derivatives", "resample"]
+from pi2_ros.core.dmp import DMP, DMPTrajectory
+
+__all__ = ["measured_derivatives", "measured_trajectory", "resample"]
 
 
 def resample(times: np.ndarray, positions: np.ndarray, velocities: np.ndarray | None,
@@ -70,3 +72,22 @@ def measured_derivatives(y: np.ndarray, dt: float, v0: np.ndarray | None = None
     yd[1:] = np.diff(y, axis=0) / dt
     ydd = np.diff(yd, axis=0) / dt
     return y[:-1], yd[:-1], ydd
+
+
+def measured_trajectory(dmp: DMP, start: np.ndarray, goal: np.ndarray, parameters: np.ndarray,
+                        times: np.ndarray, positions: np.ndarray,
+                        velocities: np.ndarray | None) -> DMPTrajectory:
+    """A roll-out a robot executed as the :class:`DMPTrajectory` its task scores: the measured joint states
+    resampled onto the DMP grid t_0 .. t_N (:func:`resample`), their derivatives as the DMP integrator takes
+    them (:func:`measured_derivatives`); the forcing term and the phase are policy quantities, not measured
+    ones: the commanded ones (``dmp.integrate(parameters, start, goal)``).
+
+    Args:
+        parameters: (N, d, B) the executed theta + eps_t; times, positions, velocities: as in
+            :meth:`~pi2_ros.core.task.Task.cost_from_joint_states`.
+    """
+    cfg = dmp.config
+    y, yd = resample(times, positions, velocities, np.arange(cfg.n_steps + 1) * cfg.dt)
+    commanded = dmp.integrate(parameters, start, goal)
+    y, yd, ydd = measured_derivatives(y, cfg.dt, None if yd is None else yd[0])
+    return DMPTrajectory(t=commanded.t, y=y, yd=yd, ydd=ydd, forcing=commanded.forcing, x=commanded.x)

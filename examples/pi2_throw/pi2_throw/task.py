@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from pi2_ros.core.dmp import DMP, DMPConfig, DMPTrajectory, min_jerk
+from pi2_ros.core.measured import measured_trajectory
 from pi2_ros.core.task import CostTerms, Task
 
 GRAVITY = 9.81  # m/s^2
@@ -75,3 +76,10 @@ class ThrowTask(Task):
         q[self.release_index] += self.miss_weight * (landing - self.target_x) ** 2
         return CostTerms(state_costs=q, terminal_cost=0.0,
                          measurements={"landing_x": landing, "miss": abs(landing - self.target_x)})
+
+    def cost_from_joint_states(self, parameters: np.ndarray, times: np.ndarray, positions: np.ndarray,
+                               velocities: np.ndarray | None) -> CostTerms:
+        """:meth:`cost` of what a robot measured (the hardware executor calls this): the joint angles on
+        the DMP grid, their derivatives as the DMP integrator takes them."""
+        return self.cost(measured_trajectory(self._dmp, self.start, self.goal, parameters, times, positions,
+                                             velocities))
