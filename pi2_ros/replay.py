@@ -44,7 +44,6 @@ def rerun(path: str, out: Any = None, quiet: bool = False) -> tuple[int, int]:
 
     import numpy as np
 
-    from pi2_ros.config import RunConfig
     from pi2_ros.contract import ContractError, request_from_msg
     from pi2_ros.core.task import run_rollout
     from pi2_ros.recording.reader import BagError
@@ -62,7 +61,7 @@ def rerun(path: str, out: Any = None, quiet: bool = False) -> tuple[int, int]:
             request, context = request_from_msg(req_msg)
             key = (context.task, json.dumps(context.task_params, sort_keys=True))
             if key not in tasks:
-                check_config(RunConfig(task=context.task, task_params=context.task_params))
+                check_config(context.task, {"task_params": context.task_params})
                 tasks[key] = make_task(context.task, context.task_params)
         except (ContractError, ValueError) as exc:
             raise BagError(f"{run.path}: the recorded request of update {update}, roll-out {index} cannot be "

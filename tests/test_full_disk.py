@@ -17,6 +17,7 @@ from test_recover import executor, learner, shm_clean, shm_segments
 
 from pi2_ros.cli import main
 from pi2_ros.recording.reader import open_bag
+from pi2_ros.recording.recorder import BagPathError, BagRecorder
 from pi2_ros.recording.run import load_run
 
 
@@ -81,6 +82,9 @@ def test_recover_on_a_full_disk_says_so_and_rebuilds_the_bag_elsewhere(small_dis
                 f.write(bytes(4096))
         except OSError:
             pass
+    with pytest.raises(BagPathError, match="No space left on device"):  # no new bag on a full disk
+        BagRecorder(small_disk / "new")
+    assert not (small_disk / "new").exists()
     assert main(["bag", "recover", str(bag)]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "No space left on device" in err[0] and "--out DIR" in err[0], err

@@ -127,12 +127,21 @@ class BagRecorder:
         self.path = check_bag_path(path)
         self.fsync = fsync
         self._writer = Writer(self.path, version=Writer.VERSION_LATEST, storage_plugin=StoragePlugin.MCAP)
-        self._writer.open()
-        write_chunk_crcs(self._writer.storage)
-        self._writer.storage.bio.flush()  # the header is on disk: the first durable point
         self._reserve_path = self.path / RESERVE_NAME
         self._reserved = 0
-        self._reserve(RESERVE_BASE)
+        try:
+            self._writer.open()
+            write_chunk_crcs(self._writer.storage)
+            self._writer.storage.bio.flush()  # the header is on disk: the first durable point
+            self._reserve(RESERVE_BASE)
+        except OSError as exc:  # a disk that is full already: no bag (what was created is removed), one line
+            for made in (self.mcap_path, self._reserve_path):
+                made.unlink(missing_ok=True)
+            try:
+                self.path.rmdir()
+            except OSError:
+                pass
+            raise BagPathError(f"cannot record a bag at {self.path}: {exc.strerror or exc}") from exc
         self.stopped: str = ""  # why recording stopped (a failed write), or ""
         self._durable = self._snapshot()
         self._connections: dict[str, Any] = {}
@@ -279,12 +288,15 @@ class BagRecorder:
             storage.bio.flush()
             if self.fsync:
                 os.fsync(storage.bio.fileno())
-            need = RESERVE_BASE + RESERVE_PER_CHUNK * len(storage.chunks)
-            if need > self._reserved:
-                self._reserve(need + RESERVE_STEP)
         except OSError as exc:
             self._stop(exc)
         self._durable = self._snapshot()
+        need = RESERVE_BASE + RESERVE_PER_CHUNK * len(storage.chunks)
+        if need > self._reserved:
+            try:  # the trial just written is kept if the reserve cannot grow
+                self._reserve(need + RESERVE_STEP)
+            except OSError as exc:
+                self._stop(exc)
         self.busy_seconds += time.perf_counter() - t0
 
     def close(self) -> None:

@@ -11,7 +11,7 @@ sizes within what a run may ask for.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -125,7 +125,7 @@ def load_run(path: Path | str, topics: tuple[str, ...] = (REQUESTS, RESULTS, UPD
         if config.task != info.task:
             raise BagError(f"{bag.path}: RunInfo names task {info.task!r}, its configuration {config.task!r}")
         try:
-            check_config(config)
+            check_config(config.task, config.to_dict())
         except ValueError as exc:
             raise BagError(f"{bag.path}: RunInfo.config_yaml: {exc}") from exc
         try:
@@ -158,36 +158,32 @@ def _registered(name: str) -> None:
     task_spec(name)
 
 
-def check_config(config: Any) -> None:
-    """What a recorded run's configuration may ask for, checked before a task or a learner is built from it:
-    a registered task; every count in the task parameters (a key ``n_...``) at most :data:`MAX_COUNT`, every
-    other integer there at most :data:`MAX_INTEGER`, every list at most :data:`MAX_LIST` long, every number
-    finite; roll-outs per update at most :data:`MAX_ROLLOUTS`, updates at most :data:`MAX_UPDATES`.
+def check_config(task: str, config: Mapping[str, Any]) -> None:
+    """What a recorded run's configuration (``RunConfig.to_dict()``, or any part of it) may ask for, checked
+    before a task or a learner is built from it: a registered ``task``; in ``task_params`` every count (a key
+    ``n_...``) at most :data:`MAX_COUNT` and every other integer at most :data:`MAX_INTEGER`; anywhere, every
+    list at most :data:`MAX_LIST` long, every number finite, roll-outs per update (``n_rollouts``,
+    ``n_reuse``, ``n_new``) at most :data:`MAX_ROLLOUTS` and ``n_updates`` at most :data:`MAX_UPDATES`.
 
     Raises:
         ValueError: naming the entry and the limit.
     """
-    _registered(config.task)
-    for where, v in _numbers({"task_params": config.task_params, "algorithm_params": config.algorithm_params,
-                              "exploration": vars(config.exploration)}, ""):
+    _registered(task)
+    counts = {"n_rollouts": MAX_ROLLOUTS, "n_reuse": MAX_ROLLOUTS, "n_new": MAX_ROLLOUTS,
+              "n_updates": MAX_UPDATES}
+    for where, v in _numbers(dict(config), ""):
+        key = where.rsplit(".", 1)[-1]
         if isinstance(v, (list, tuple)):
             if len(v) > MAX_LIST:
                 raise ValueError(f"{where[1:]} has {len(v)} entries, more than {MAX_LIST}")
         elif not math.isfinite(v):
             raise ValueError(f"{where[1:]} is {v}")
-        elif isinstance(v, int) and where.startswith(".task_params"):
-            limit = MAX_COUNT if where.rsplit(".", 1)[-1].startswith("n_") else MAX_INTEGER
-            if abs(v) > limit:
+        elif where.startswith(".task_params."):
+            limit = MAX_COUNT if key.startswith("n_") else MAX_INTEGER
+            if isinstance(v, int) and abs(v) > limit:
                 raise ValueError(f"{where[1:]} = {v} is more than {limit}")
-    learner = config.learner
-    for name, limit in (("n_rollouts", MAX_ROLLOUTS), ("n_reuse", MAX_ROLLOUTS), ("n_new", MAX_ROLLOUTS),
-                        ("n_updates", MAX_UPDATES)):
-        value = getattr(learner, name, None)
-        if value is not None and not (isinstance(value, int) and 0 <= value <= limit):
-            raise ValueError(f"learner.{name} = {value!r} is not an integer from 0 to {limit}")
-    n = config.exploration.n_updates
-    if not (isinstance(n, int) and 0 <= n <= MAX_UPDATES):
-        raise ValueError(f"exploration.n_updates = {n!r} is not an integer from 0 to {MAX_UPDATES}")
+        elif key in counts and not (isinstance(v, int) and 0 <= v <= counts[key]):
+            raise ValueError(f"{where[1:]} = {v!r} is not an integer from 0 to {counts[key]}")
 
 
 def _collect(bag: Bag, run: RecordedRun, topics: tuple[str, ...]) -> None:
