@@ -32,19 +32,3 @@ def test_recording_bench_pairs_runs_with_and_without_a_bag_and_writes_json(tmp_p
     assert row["meets_target"] == (geo < 1.03)
     assert row["established"] == (row["train_ratio"]["high_90"] < 1.03)
     assert "training time, paired" in capsys.readouterr().out
-
-
-@pytest.mark.parametrize("phase", [0, 1])
-def test_interleaved_pairs_compare_neighbouring_blocks_without_their_first_updates(phase):
-    from pi2_ros.bench.recording import interleaved_pairs
-
-    block = 5
-    # update_s[i] is update i + 1; blocks of 5 updates (0-4, 5-9, ...); recorded blocks are 10 % slower, and
-    # the first 2 updates of every block are outliers that must not count
-    times = []
-    for update in range(1, 4 * block):
-        b = update // block
-        t = 1.1 if (b + phase) % 2 == 0 else 1.0
-        times.append(50.0 if update % block < 2 else t)
-    pairs = interleaved_pairs(times, block, phase)
-    assert pairs == [(1.1, 1.0), (1.1, 1.0)]  # (on, off) for blocks 0-1 and 2-3, whichever came first

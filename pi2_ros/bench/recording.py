@@ -39,8 +39,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from pi2_ros.bench.paired import paired_ratio, pooled_ratio
 
 CASES: dict[str, dict[str, Any]] = {
@@ -59,11 +57,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--updates", type=int, help="override the updates per run of every case")
     parser.add_argument("--json", type=Path, help="write the measurements here")
     parser.add_argument("--keep", type=Path, help="keep the bags and logs in this directory")
-    parser.add_argument(
-        "--interleave", type=int, metavar="BLOCK",
-        help="instead of runs with and without a bag: one recorded run per repeat whose recorder is off in "
-             "every other block of BLOCK updates, compared block by block (pairs seconds apart)",
-    )
 
 
 _UPDATE = re.compile(r"^update (\d+)/\d+: ")
@@ -95,54 +88,41 @@ def training_seconds(log: str) -> float:
     return end - start
 
 
-def _node(entry: str, ros_args: list[str]) -> list[str]:
-    module, function = {"learner": ("pi2_ros.learner_node", "main"),
-                        "executor": ("pi2_ros.executor_node", "main"),
-                        "interleaved_learner": ("pi2_ros.bench.recording", "interleaved_main")}[entry]
-    return [sys.executable, "-c", f"import sys; from {module} import {function}; sys.exit({function}())",
+def node_command(entry: str, ros_args: list[str]) -> list[str]:
+    """The command line of the learner or executor node (``entry``) with these ROS arguments."""
+    module = {"learner": "pi2_ros.learner_node", "executor": "pi2_ros.executor_node"}[entry]
+    return [sys.executable, "-c", f"import sys; from {module} import main; sys.exit(main())",
             "--ros-args", *ros_args]
 
 
-def interleaved_main() -> int:
-    """The learner, with its recorder off in every other block of updates (``--interleave``): block
-    ``update // PI2_BENCH_BLOCK`` records when it is even, or odd with ``PI2_BENCH_PHASE=1``. A message
-    counts for the update it belongs to. Bench only: such a bag misses half of the run."""
-    from pi2_ros.learner_node import DESCRIPTION, PARAMS, LearnerNode
-    from pi2_ros.node_main import run_node
+def start_executors(name: str, case: dict[str, Any], work: Path) -> list[Any]:
+    """The case's executor processes (NodeProcess), their logs in ``work``."""
+    from pi2_ros.processes import NodeProcess
 
-    block, phase = int(os.environ["PI2_BENCH_BLOCK"]), int(os.environ["PI2_BENCH_PHASE"])
-
-    class Interleaved(LearnerNode):
-        def on_message(self, kind: str, m: Any, data: bytes | None = None) -> None:
-            inner = getattr(m, "requests", None) or getattr(m, "results", None)
-            update = inner[0].update if inner else getattr(m, "update", 0)
-            if (update // block + phase) % 2 == 0:
-                super().on_message(kind, m, data)
-
-    return run_node(Interleaved, "pi2 bench recording (interleaved learner)", DESCRIPTION, PARAMS)
+    return [
+        NodeProcess(f"{name}_ex{i}", node_command("executor", ["-p", f"task:={case['task']}",
+                                                               "-p", f"executor_id:={name}_ex{i}"]),
+                    log_path=work / f"{name}_ex{i}.log")
+        for i in range(case["executors"])
+    ]
 
 
-def interleaved_pairs(update_s: list[float], block: int, phase: int,
-                      skip: int = 2) -> list[tuple[float, float]]:
-    """(median update with the recorder on, median with it off) for each pair of neighbouring blocks.
+def learner_parameters(case: dict[str, Any], seed: int, run_id: str) -> dict[str, Any]:
+    """The learner's parameters for one training run of ``case``: the task, its parameters, the updates and
+    the noise; the learner resolves the rest (:func:`pi2_ros.config.resolve`)."""
+    return {
+        "task": case["task"], "task_params": json.dumps(case["task_params"]),
+        "n_updates": case["n_updates"], "sigma": [float(case["sigma"])], "seed": seed, "run_id": run_id,
+        "min_executors": case["executors"], "executor_wait": 120.0,
+    }
 
-    ``update_s[i]`` is the time of update i + 1 (the first update is not timed). The first ``skip`` updates
-    of every block are left out: the messages of update k are recorded during update k + 1.
-    """
-    pairs = []
-    times = np.asarray(update_s)
-    updates = np.arange(1, times.size + 1)
-    blocks = updates // block
-    for first in range(0, int(blocks.max()), 2):
-        sides = []
-        for b in (first, first + 1):
-            sel = times[(blocks == b) & (updates - b * block >= skip)]
-            sides.append(float(np.median(sel)) if sel.size else None)
-        if None in sides:
-            continue
-        on_first = (first + phase) % 2 == 0
-        pairs.append((sides[0], sides[1]) if on_first else (sides[1], sides[0]))
-    return pairs
+
+def write_parameters(path: Path, params: dict[str, Any]) -> Path:
+    """``params`` as the learner's ROS params file at ``path``."""
+    import yaml
+
+    path.write_text(yaml.safe_dump({"pi2_learner": {"ros__parameters": params}}))
+    return path
 
 
 def rerecord_seconds(bag_path: Path, work: Path, repeats: int = 3) -> float:
@@ -168,47 +148,26 @@ def rerecord_seconds(bag_path: Path, work: Path, repeats: int = 3) -> float:
     return best
 
 
-def _sigma(value: float) -> Any:
-    """The learner's 'sigma' parameter in the type it declares (a number, or a list of per-DOF values)."""
-    from pi2_ros.learner_node import PARAMS
-
-    default = next(p.default for p in PARAMS if p.name == "sigma")
-    return [float(value)] if isinstance(default, list) else float(value)
-
-
 def run_case(name: str, case: dict[str, Any], repeats: int, work: Path) -> dict[str, Any]:
-    import yaml
-
     from pi2_ros.processes import NodeProcess
     from pi2_ros.recording.reader import open_bag
 
-    executors = [
-        NodeProcess(f"{name}_ex{i}",
-                    _node("executor", ["-p", f"task:={case['task']}", "-p", f"executor_id:={name}_ex{i}"]),
-                    log_path=work / f"{name}_ex{i}.log")
-        for i in range(case["executors"])
-    ]
+    executors = start_executors(name, case, work)
     runs: list[dict[str, Any]] = []
     try:
         for rep in range(repeats):
             order = (False, True) if rep % 2 == 0 else (True, False)
             for with_bag in order:
                 tag = f"{name}_{rep}_{'bag' if with_bag else 'nobag'}"
-                params = {
-                    "task": case["task"], "task_params": json.dumps(case["task_params"]),
-                    "n_updates": case["n_updates"], "sigma": _sigma(case["sigma"]), "seed": rep,
-                    "run_id": tag,
-                    "min_executors": case["executors"], "executor_wait": 120.0,
-                }
+                params = learner_parameters(case, rep, tag)
                 if with_bag:
                     params["bag"] = str(work / tag)
                 # The kernel writes dirty pages back 30 s after they were written (vm.dirty_expire_centisecs):
                 # without this, a bag's writeback lands on whichever later run is training then, with or
                 # without a bag. Outside the measured window, so that every run pays for its own bytes only.
                 os.sync()
-                pfile = work / f"{tag}.yaml"
-                pfile.write_text(yaml.safe_dump({"pi2_learner": {"ros__parameters": params}}))
-                learner = NodeProcess(tag, _node("learner", ["--params-file", str(pfile)]),
+                pfile = write_parameters(work / f"{tag}.yaml", params)
+                learner = NodeProcess(tag, node_command("learner", ["--params-file", str(pfile)]),
                                       log_path=work / f"{tag}.log")
                 code = learner.wait(1800)
                 if code != 0:
@@ -261,54 +220,8 @@ def run_case(name: str, case: dict[str, Any], repeats: int, work: Path) -> dict[
     }
 
 
-def run_interleaved(name: str, case: dict[str, Any], repeats: int, block: int, work: Path) -> dict[str, Any]:
-    """``--interleave BLOCK``: per repeat one recorded training run whose recorder is off in every other block
-    of ``block`` updates (which block comes first alternates between repeats); every pair of neighbouring
-    blocks is one side-by-side comparison."""
-    import yaml
-
-    from pi2_ros.processes import NodeProcess
-
-    executors = [
-        NodeProcess(f"{name}_ex{i}",
-                    _node("executor", ["-p", f"task:={case['task']}", "-p", f"executor_id:={name}_ex{i}"]),
-                    log_path=work / f"{name}_ex{i}.log")
-        for i in range(case["executors"])
-    ]
-    runs: list[dict[str, Any]] = []
-    try:
-        for rep in range(repeats):
-            tag, phase = f"{name}_{rep}_interleaved", rep % 2
-            params = {
-                "task": case["task"], "task_params": json.dumps(case["task_params"]),
-                "n_updates": case["n_updates"], "sigma": _sigma(case["sigma"]), "seed": rep, "run_id": tag,
-                "min_executors": case["executors"], "executor_wait": 120.0, "bag": str(work / tag),
-            }
-            os.sync()  # as in run_case
-            pfile = work / f"{tag}.yaml"
-            pfile.write_text(yaml.safe_dump({"pi2_learner": {"ros__parameters": params}}))
-            env = {"PI2_BENCH_BLOCK": str(block), "PI2_BENCH_PHASE": str(phase)}
-            learner = NodeProcess(tag, _node("interleaved_learner", ["--params-file", str(pfile)]),
-                                  log_path=work / f"{tag}.log", env=env)
-            code = learner.wait(1800)
-            if code != 0:
-                raise RuntimeError(f"{tag}: learner exited with {code}:\n{learner.output()[-2000:]}")
-            steps = update_seconds(learner.output())
-            pairs = interleaved_pairs(steps, block, phase)
-            runs.append({"repeat": rep, "phase": phase, "update_s": steps, "pairs": pairs})
-            r = paired_ratio([a for a, _ in pairs], [b for _, b in pairs])
-            print(f"  {tag}: {len(pairs)} block pairs, recorder on / off {r['ratio']:.3f}", flush=True)
-    finally:
-        for p in executors:
-            p.stop()
-    pairs = [pair for r in runs for pair in r["pairs"]]
-    ratio = paired_ratio([a for a, _ in pairs], [b for _, b in pairs])
-    return {"case": name, **case, "interleave": block,
-            "runs": runs, "block_ratio": ratio, "target": 0.03, "meets_target": ratio["ratio"] < 1.03,
-            "established": ratio["high_90"] < 1.03}
-
-
-def _pct(r: dict[str, float]) -> str:
+def percent(r: dict[str, float]) -> str:
+    """A paired ratio as a change in percent, with its 90 % interval and number of pairs."""
     return (f"{100 * (r['ratio'] - 1):+5.1f} % (90 %: {100 * (r['low_90'] - 1):+.1f} to "
             f"{100 * (r['high_90'] - 1):+.1f} %, {r['pairs']} pairs)")
 
@@ -316,10 +229,6 @@ def _pct(r: dict[str, float]) -> str:
 def run(args: argparse.Namespace) -> int:
     if args.repeats < 1:
         print("pi2 bench recording: --repeats must be >= 1", file=sys.stderr)
-        return 2
-    if args.interleave is not None and args.interleave < 3:
-        print("pi2 bench recording: --interleave must be >= 3 (the first 2 updates of a block are not "
-              "counted)", file=sys.stderr)
         return 2
     os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 101)))
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -332,18 +241,9 @@ def run(args: argparse.Namespace) -> int:
             case = dict(CASES[name])
             if args.updates:
                 case["n_updates"] = args.updates
-            if args.interleave and case["n_updates"] < 2 * args.interleave + 1:
-                print(f"pi2 bench recording: {name}: {case['n_updates']} updates hold no pair of "
-                      f"{args.interleave}-update blocks; give --updates >= {2 * args.interleave + 1}",
-                      file=sys.stderr)
-                return 2
             print(f"{name}: {case['task']} {case['task_params']}, {case['n_updates']} updates, "
-                  + (f"{args.repeats} recorded runs, the recorder off every other {args.interleave} updates"
-                     if args.interleave else f"{args.repeats} x without / with a bag"), flush=True)
-            if args.interleave:
-                results.append(run_interleaved(name, case, args.repeats, args.interleave, work))
-            else:
-                results.append(run_case(name, case, args.repeats, work))
+                  f"{args.repeats} x without / with a bag", flush=True)
+            results.append(run_case(name, case, args.repeats, work))
     finally:
         if not args.keep:
             shutil.rmtree(work, ignore_errors=True)
@@ -351,16 +251,12 @@ def run(args: argparse.Namespace) -> int:
     for r in results:
         verdict = ("met" if r["meets_target"] else "MISSED") + (
             ", established (the whole interval below)" if r["established"] else ", not established")
-        if "interleave" in r:
-            print(f"{r['case']}: median update with the recorder on / off in neighbouring blocks of "
-                  f"{r['interleave']} updates {_pct(r['block_ratio'])}  target +3 % at most: {verdict}")
-            continue
         print(f"{r['case']}: training {r['median_train_s_without']:.2f} s without / "
               f"{r['median_train_s_with']:.2f} s with a bag (medians), one update "
               f"{1e3 * r['update_median_s_without']:.2f} / {1e3 * r['update_median_s_with']:.2f} ms")
-        print(f"  training time, paired  {_pct(r['train_ratio'])}  target +3 % at most: {verdict}")
-        print(f"  median update, paired  {_pct(r['update_ratio'])}")
-        print(f"  updates, pooled        {_pct(r['pooled_update_ratio'])}")
+        print(f"  training time, paired  {percent(r['train_ratio'])}  target +3 % at most: {verdict}")
+        print(f"  median update, paired  {percent(r['update_ratio'])}")
+        print(f"  updates, pooled        {percent(r['pooled_update_ratio'])}")
         print(f"  recorder {100 * r['recorder_share']:.2f} % of the training time (all of its work, most of"
               f" it while the executors compute), isolated {100 * r['recorder_isolated_share']:.2f} %, "
               f"set-up {r['recorder_setup_s']:.3f} s")

@@ -24,7 +24,6 @@ import argparse
 import json
 import os
 import random
-import re
 import sys
 import tempfile
 import time
@@ -46,15 +45,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--round-trips", type=int, default=200, help="bare round trips per message size")
     parser.add_argument("--repeats", type=int, default=3, help="repeats of every measurement of a case")
     parser.add_argument(
-        "--interleave", type=int, metavar="BLOCK",
-        help="instead of whole runs: two sides (see --compare), in fresh processes every round, take turns, "
-             "BLOCK updates each, 4 blocks a side (ABBA), in --repeats rounds",
-    )
-    parser.add_argument(
-        "--compare", choices=["in-process", "executors"], default="in-process",
-        help="with --interleave: ROS with 1 executor against in-process training, or 1 executor against 2",
-    )
-    parser.add_argument(
         "--cases",
         nargs="+",
         default=["viapoint10", "viapoint50", "dog"],
@@ -67,7 +57,7 @@ def echo_main() -> int:
     import rclpy
 
     from pi2_msgs.msg import RolloutRequest, RolloutResult
-    from pi2_ros.contract import CONTRACT_VERSION, _f64
+    from pi2_ros.contract import CONTRACT_VERSION
     from pi2_ros.node_main import run_node
     from pi2_ros.topics import WORK_QOS
 
@@ -75,7 +65,7 @@ def echo_main() -> int:
 
     def make() -> Any:
         node = rclpy.create_node("pi2_bench_echo")
-        reply = RolloutResult(contract_version=CONTRACT_VERSION, state_costs=_f64(np.ones(n_steps)))
+        reply = RolloutResult(contract_version=CONTRACT_VERSION, state_costs=[1.0] * n_steps)
         pub = node.create_publisher(RolloutResult, "/pi2_bench/results", WORK_QOS)
 
         def on_request(m: RolloutRequest) -> None:
@@ -88,30 +78,28 @@ def echo_main() -> int:
     return run_node(make, "pi2_bench_echo", "bare round-trip echo", [], argv=sys.argv[:1])
 
 
+def case_config(case: tuple[str, dict], updates: int) -> Any:
+    """The run of this case with ``updates`` updates (:func:`pi2_ros.config.resolve`; everything else
+    recommended): the same run in-process and over ROS (:func:`case_parameters`)."""
+    from pi2_ros.config import resolve
+
+    return resolve(case[0], None, {"task_params": dict(case[1]), "n_updates": updates})
+
+
 def case_parameters(case: tuple[str, dict], updates: int) -> dict[str, Any]:
-    """The learner parameters ``pi2 train`` would give for this case, with ``updates`` updates (the learner
-    resolves the rest): the same run in-process and over ROS."""
-    from pi2_ros.train import add_arguments as train_arguments
-    from pi2_ros.train import learner_parameters
-
-    parser = argparse.ArgumentParser()
-    train_arguments(parser)
-    argv = ["--task", case[0], "--updates", str(updates)]
-    if "n_dofs" in case[1]:
-        argv += ["--dofs", str(case[1]["n_dofs"])]
-    return learner_parameters(parser.parse_args(argv))
+    """The learner parameters of :func:`case_config`'s run: the same settings, which the learner node
+    resolves the same way."""
+    return {"task": case[0], "task_params": json.dumps(case[1], sort_keys=True), "n_updates": updates}
 
 
-def _core_requests(case: tuple[str, dict], k: int) -> tuple[list[Any], Any]:
-    """K roll-out requests of a first update, as the learner of ``pi2 train`` draws them, and the task."""
+def first_requests(case: tuple[str, dict], k: int) -> tuple[list[Any], Any]:
+    """K roll-out requests of a first update, as the case's learner draws them, and the task."""
     from pi2_ros.config import build_learner
     from pi2_ros.core.task import RolloutRequest
-    from pi2_ros.learner_node import default_parameters, run_config_from_parameters
     from pi2_ros.tasks import make_task
 
     task = make_task(case[0], case[1])
-    params = {**default_parameters(), **case_parameters(case, 1)}
-    learner = build_learner(run_config_from_parameters(params), task, executor=None)  # type: ignore[arg-type]
+    learner = build_learner(case_config(case, 1), task, executor=None)  # type: ignore[arg-type]
     eps = learner.exploration.sample(learner.rng, k, 0)
     return [RolloutRequest("bench", 0, i, learner.theta, eps[i]) for i in range(k)], task
 
@@ -120,75 +108,9 @@ def _requests(case: tuple[str, dict], k: int) -> tuple[list[Any], int]:
     """K request messages as the learner would send them for this task, and N."""
     from pi2_ros.contract import RequestContext, request_to_msg
 
-    requests, task = _core_requests(case, k)
+    requests, task = first_requests(case, k)
     ctx = RequestContext(task=case[0], task_params=case[1], dmp=task.dmp(), start=task.start, goal=task.goal)
     return [request_to_msg(r, ctx) for r in requests], task.dmp_config.n_steps
-
-
-def ceiling_worker_main() -> int:
-    """One plain process of :func:`parallel_ceiling` (case from ``argv[1]`` as JSON, its half ``argv[2]``):
-    on "all" runs an update's 6 roll-outs, on "part" its half of them, and prints the wall time [s]."""
-    from pi2_ros.core.executors import SerialExecutor
-
-    name, params = json.loads(sys.argv[1])
-    part = int(sys.argv[2])
-    requests, task = _core_requests((name, params), 6)
-    executor = SerialExecutor(task)
-    executor.execute(requests[:1])  # the scene is loaded and warm before anything is timed
-    print("ready", flush=True)
-    for command in sys.stdin:  # until "stop", or the bench's end of the pipe closes
-        if command.strip() == "stop":
-            break
-        t0 = time.perf_counter()
-        executor.execute(requests if command.strip() == "all" else requests[part::2])
-        print(time.perf_counter() - t0, flush=True)
-    return 0
-
-
-def parallel_ceiling(case: tuple[str, dict], repeats: int = 4) -> dict[str, Any]:
-    """What this machine allows two executors, whatever the transport: one update's 6 roll-outs run by one
-    plain process (no learner, no ROS), against 3 + 3 run by two processes at once. Two fresh processes;
-    which one runs alone alternates. Returns {"single_s", "parallel_s": per repeat, "ratio": paired_ratio
-    of single / parallel} (the speed-up two executors could reach if the learner cost nothing)."""
-    import subprocess
-
-    procs = [
-        subprocess.Popen(_bench_python("ceiling_worker_main", [json.dumps(list(case)), str(part)]),
-                         stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-        for part in range(2)
-    ]
-
-    def ask(proc: Any, command: str) -> None:
-        proc.stdin.write(command + "\n")
-        proc.stdin.flush()
-
-    def answer(proc: Any) -> str:
-        line = proc.stdout.readline()
-        if not line:
-            raise RuntimeError(f"parallel_ceiling: a worker stopped (exit code {proc.wait()})")
-        return line.strip()
-
-    try:
-        for proc in procs:
-            if answer(proc) != "ready":
-                raise RuntimeError("parallel_ceiling: a worker did not start")
-        single, parallel = [], []
-        for r in range(repeats):
-            ask(procs[r % 2], "all")
-            single.append(float(answer(procs[r % 2])))
-            for proc in procs:
-                ask(proc, "part")
-            parallel.append(max(float(answer(proc)) for proc in procs))
-        for proc in procs:
-            ask(proc, "stop")
-    finally:
-        for proc in procs:
-            try:
-                proc.wait(10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-    return {"single_s": single, "parallel_s": parallel, "ratio": paired_ratio(single, parallel)}
 
 
 def floor(case: tuple[str, dict], round_trips: int, k: int = 5, far_side: Sequence[str] = ()
@@ -266,10 +188,9 @@ def in_process(case: tuple[str, dict], updates: int, workers: int) -> np.ndarray
     from pi2_ros.config import build_learner
     from pi2_ros.core.executors import PoolExecutor, SerialExecutor
     from pi2_ros.core.learner import Callback
-    from pi2_ros.learner_node import default_parameters, run_config_from_parameters
     from pi2_ros.tasks import make_task
 
-    config = run_config_from_parameters({**default_parameters(), **case_parameters(case, updates)})
+    config = case_config(case, updates)
     task = make_task(case[0], case[1])
     executor = (
         SerialExecutor(task)
@@ -357,190 +278,6 @@ def over_ros(case: tuple[str, dict], updates: int, executors: int, log_dir: Path
         context.try_shutdown()
 
 
-class _Pace:
-    """Makes a learner take turns with the bench (``--interleave``): it waits for the file ``go_<k>`` before
-    its block k of ``block`` updates, writes ``paused_<k+1>`` after it, and writes the perf_counter stamp of
-    every update to ``stamps.json`` at the end."""
-
-    def __init__(self, block: int, folder: Path) -> None:
-        self.block, self.folder, self.stamps, self.k = block, folder, [], 0
-
-    def _wait(self) -> None:
-        go = self.folder / f"go_{self.k}"
-        while not go.exists():
-            # Seldom: the side that waits must not take CPU from the side that trains (two executors fill both
-            # cores). The latency lands on the first update of the next block, which is not counted.
-            time.sleep(0.02)
-
-    def on_start(self, learner: Any) -> None:
-        (self.folder / "ready").touch()  # set up, scene loaded, initial evaluation done
-        self._wait()
-
-    def on_update(self, learner: Any, info: Any) -> None:
-        self.stamps.append(time.perf_counter())
-        if (info.update + 1) % self.block == 0 and info.update + 1 < learner.config.n_updates:
-            self.k += 1
-            (self.folder / f"paused_{self.k}").touch()
-            self._wait()
-
-    def on_end(self, learner: Any) -> None:
-        (self.folder / "stamps.json").write_text(json.dumps(self.stamps))
-
-    def on_rollouts(self, *args: Any) -> None:
-        pass
-
-
-def paced_main() -> int:
-    """The learner node, paced by the bench (``--interleave``; PI2_BENCH_BLOCK, PI2_BENCH_DIR). Bench only."""
-    from pi2_ros.learner_node import DESCRIPTION, PARAMS, LearnerNode
-    from pi2_ros.node_main import run_node
-
-    pace = _Pace(int(os.environ["PI2_BENCH_BLOCK"]), Path(os.environ["PI2_BENCH_DIR"]))
-
-    class Paced(LearnerNode):
-        def __init__(self) -> None:
-            super().__init__()
-            self.learner.callbacks.append(pace)
-
-    return run_node(Paced, "pi2 bench transport (paced learner)", DESCRIPTION, PARAMS)
-
-
-def paced_local_main() -> int:
-    """In-process training (serial executor) in a process of its own, paced like :func:`paced_main`
-    (PI2_BENCH_CASE: the case as JSON, PI2_BENCH_UPDATES). Bench only."""
-    from pi2_ros.config import build_learner
-    from pi2_ros.core.executors import SerialExecutor
-    from pi2_ros.learner_node import default_parameters, run_config_from_parameters
-    from pi2_ros.tasks import make_task
-
-    name, params = json.loads(os.environ["PI2_BENCH_CASE"])
-    case = (name, params)
-    config = run_config_from_parameters(
-        {**default_parameters(), **case_parameters(case, int(os.environ["PI2_BENCH_UPDATES"]))})
-    task = make_task(name, params)
-    learner = build_learner(config, task, SerialExecutor(task))
-    learner.callbacks.append(_Pace(int(os.environ["PI2_BENCH_BLOCK"]), Path(os.environ["PI2_BENCH_DIR"])))
-    learner.learn()
-    return 0
-
-
-def block_medians(stamps: list[float], block: int) -> list[float]:
-    """Per block of ``block`` updates, the median time of its updates but the first (whose time spans the
-    other side's turn); ``stamps[u]`` is when update u ended."""
-    out = []
-    for start in range(0, len(stamps) - block + 1, block):
-        out.append(float(np.median(np.diff(stamps[start:start + block]))))
-    return out
-
-
-def _bench_python(function: str, argv: Sequence[str] = ()) -> list[str]:
-    return [sys.executable, "-c", f"import sys; from pi2_ros.bench.transport import {function}; "
-            f"sys.exit({function}())", *argv]
-
-
-def interleaved_round(case: tuple[str, dict], block: int, blocks: int, folder: Path,
-                      sides: tuple[int, int] = (1, 0)) -> tuple[list[tuple[float, float]], list[int]]:
-    """One round of ``--interleave``: two sides in fresh processes take turns, ``blocks`` blocks of ``block``
-    updates each, ABBA. A side is a number of executors: n > 0 is a paced learner node with n executors in a
-    ROS domain of its own, 0 the paced in-process learner. Returns (first side, second side) median update
-    times [s] per pair of neighbouring blocks, and per side how many executors its learner used (from its
-    "done" line; 0 in-process)."""
-    import yaml
-
-    from pi2_ros.processes import NodeProcess, ros2_run_path
-
-    n_updates = block * blocks
-    exe = "executor"
-    base_env = {"PI2_BENCH_BLOCK": str(block), "PI2_BENCH_UPDATES": str(n_updates),
-                "PI2_BENCH_CASE": json.dumps(list(case))}
-    domain = int(os.environ.get("ROS_DOMAIN_ID", "0"))
-    names = [f"side{i}" for i in range(2)]
-    dirs = {name: folder / name for name in names}
-    procs: dict[str, Any] = {}
-    helpers: list[Any] = []
-    try:
-        for i, (name, n) in enumerate(zip(names, sides, strict=True)):
-            dirs[name].mkdir(parents=True)
-            env = {**base_env, "PI2_BENCH_DIR": str(dirs[name])}
-            if n == 0:
-                procs[name] = NodeProcess(f"paced_local_{i}", _bench_python("paced_local_main"),
-                                          log_path=folder / f"{name}.log", env=env)
-                continue
-            env["ROS_DOMAIN_ID"] = str((domain + 1 + i) % 102)  # the two ROS sides must not see each other
-            params = {**case_parameters(case, n_updates), "min_executors": n,
-                      "run_id": f"bench-paced-{folder.name}-{name}",
-                      "heartbeat_timeout": 60.0}  # a learner does not spin while the other side has its turn
-            params_file = folder / f"{name}.yaml"
-            params_file.write_text(yaml.safe_dump({"pi2_learner": {"ros__parameters": params}}))
-            for e in range(n):
-                helpers.append(NodeProcess(
-                    f"{exe}_{i}_{e}", [str(ros2_run_path("pi2_ros", exe)), "--ros-args",
-                                       "-p", f"task:={case[0]}",
-                                       "-p", f"executor_id:=bench_paced_{exe}_{folder.name}_{i}_{e}"],
-                    log_path=folder / f"{name}_executor{e}.log", env=env))
-            argv = _bench_python("paced_main", ["--ros-args", "--params-file", str(params_file)])
-            procs[name] = NodeProcess(f"paced_learner_{i}", argv, log_path=folder / f"{name}.log", env=env)
-        deadline = time.monotonic() + 120
-        while not all((d / "ready").exists() for d in dirs.values()):  # neither side starts up during a turn
-            for name in names:
-                if not procs[name].alive() or time.monotonic() > deadline:
-                    raise RuntimeError(f"paced {name} did not start: {procs[name].output()[-2000:]}")
-            time.sleep(0.01)
-        turns = dict.fromkeys(names, 0)
-        for j in range(blocks):
-            for name in (names if j % 2 == 0 else names[::-1]):
-                k = turns[name]
-                (dirs[name] / f"go_{k}").touch()
-                turns[name] = k = k + 1
-                done = dirs[name] / (f"paused_{k}" if k < blocks else "stamps.json")
-                deadline = time.monotonic() + 600
-                while not done.exists():
-                    if not procs[name].alive() or time.monotonic() > deadline:
-                        raise RuntimeError(f"paced {name} stopped: {procs[name].output()[-2000:]}")
-                    time.sleep(0.02)  # as in _Pace._wait
-        for name in names:
-            if procs[name].wait(60) != 0:
-                raise RuntimeError(f"paced {name} failed: {procs[name].output()[-2000:]}")
-        stamps = [json.loads((dirs[name] / "stamps.json").read_text()) for name in names]
-        used = []
-        for name, n in zip(names, sides, strict=True):
-            found = re.search(r"roll-outs per executor \{([^}]*)\}", procs[name].output()) if n else None
-            used.append(found.group(1).count(":") if found else 0)
-    finally:
-        for p in [*procs.values(), *helpers]:
-            p.stop()
-    return list(zip(block_medians(stamps[0], block), block_medians(stamps[1], block), strict=True)), used
-
-
-def interleaved(case: tuple[str, dict], block: int, rounds: int, log_dir: Path, blocks: int = 4,
-                sides: tuple[int, int] = (1, 0)) -> dict[str, Any]:
-    """``--interleave``: ``rounds`` rounds of :func:`interleaved_round`, each with fresh processes on both
-    sides -- the same work runs up to 10 % faster or slower in one process than in another here, for the
-    process's whole life, so each side must draw its processes anew -- compared pair by pair. The ratio is
-    first side / second side (update times), its interval resamples rounds."""
-    pairs: list[tuple[float, float]] = []
-    per_round, used, ceilings = [], [], []
-    for r in range(rounds):
-        folder = Path(tempfile.mkdtemp(prefix=f"round{r}-", dir=log_dir))
-        got, n_used = interleaved_round(case, block, blocks, folder, sides)
-        pairs += got
-        used.append(n_used)
-        per_round.append(paired_ratio([a for a, _ in got], [b for _, b in got])["ratio"])
-        if sides == (1, 2):  # and what the machine allowed two executors in this round
-            ceilings.append(parallel_ceiling(case))
-    out = {"block": block, "rounds": rounds, "blocks_per_round": blocks, "sides_executors": list(sides),
-           "pairs": pairs, "round_ratios": per_round, "executors_used": used,
-           # pairs of one round share their processes: the interval resamples rounds
-           "ratio": paired_ratio(per_round, [1.0] * rounds)}
-    if ceilings:
-        ceiling = [c["ratio"]["ratio"] for c in ceilings]
-        out["ceilings"] = ceilings
-        out["ceiling"] = paired_ratio(ceiling, [1.0] * rounds)
-        # the share of the machine's speed-up the system reaches, round by round
-        out["of_ceiling"] = paired_ratio(per_round, ceiling)
-    return out
-
-
 def _measure(name: str, case: tuple[str, dict], updates: int, round_trips: int, log_dir: Path,
              ros_first: bool = False) -> dict[str, Any]:
     """One repeat of every measurement of a case, in a row (so that a drift of the machine hits all alike);
@@ -592,29 +329,6 @@ def run(args: argparse.Namespace) -> int:
     log_dir = Path(tempfile.mkdtemp(prefix="pi2-bench-transport-"))
     names = {"viapoint10": CASES[0], "viapoint50": CASES[1], "dog": CASES[2]}
     results = []
-    if args.interleave:
-        sides = (1, 0) if args.compare == "in-process" else (1, 2)
-        for name in args.cases:
-            row = {"case": name, "compare": args.compare,
-                   **interleaved(names[name], args.interleave, args.repeats, log_dir,
-                                 sides=sides)}
-            r = row["ratio"]
-            what = ("ROS 1 executor / in-process, update time" if args.compare == "in-process"
-                    else "2 executors / 1 executor, roll-outs/s")
-            print(f"{name}: {what}, neighbouring {args.interleave}-update blocks: {r['ratio']:.3f} (90 % "
-                  f"interval {r['low_90']:.3f}-{r['high_90']:.3f}; {len(row['pairs'])} pairs in {r['pairs']} "
-                  f"rounds of fresh processes)", flush=True)
-            if "ceiling" in row:
-                c, f = row["ceiling"], row["of_ceiling"]
-                print(f"{name}: the machine's ceiling, the same roll-outs in 2 plain processes / 1 "
-                      f"(no learner, no ROS): {c['ratio']:.3f} ({c['low_90']:.3f}-{c['high_90']:.3f}); "
-                      f"the 2 executors reach {f['ratio']:.3f} of it ({f['low_90']:.3f}-{f['high_90']:.3f})",
-                      flush=True)
-            results.append(row)
-        if args.json:
-            args.json.parent.mkdir(parents=True, exist_ok=True)
-            args.json.write_text(json.dumps({"results": results}, indent=2))
-        return 0
     for name in args.cases:
         case = names[name]
         updates = args.dog_updates if case[0] == "dog" else args.updates
