@@ -228,6 +228,32 @@ class DMP:
 
     # --- integration -----------------------------------------------------------------------------------
 
+    def _checked(self, theta: np.ndarray, y0: np.ndarray, goal: np.ndarray, method: str
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(y0, goal, the basis vectors g_t) for an integration, after checking theta and the endpoints."""
+        if not np.all(np.isfinite(theta)):
+            raise ValueError(f"DMP.{method}: theta contains NaN or inf")
+        y0, goal = self._check_endpoints(y0, goal)
+        return y0, goal, self.basis_vectors(y0, goal)
+
+    def _euler(self, forcing: np.ndarray, y0: np.ndarray, goal: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Semi-implicit Euler of the transformation system from rest at ``y0``, for time-major forcing
+        (N, ..., n_dofs); returns y, z and z' (each shaped as ``forcing``)."""
+        cfg = self.config
+        tau, dt, az, bz = cfg.time_constant, cfg.dt, cfg.alpha_z, cfg.beta
+        n = forcing.shape[0]
+        y = np.empty(forcing.shape)
+        z = np.empty(forcing.shape)
+        zd = np.empty(forcing.shape)
+        y[0], z[0] = y0, 0.0
+        for i in range(n):
+            zd[i] = (az * (bz * (goal - y[i]) - z[i]) + forcing[i]) / tau
+            if i + 1 < n:
+                z[i + 1] = z[i] + zd[i] * dt
+                y[i + 1] = y[i] + z[i + 1] / tau * dt
+        return y, z, zd
+
     def integrate(self, theta: np.ndarray, y0: np.ndarray, goal: np.ndarray) -> DMPTrajectory:
         """Integrate the DMP from rest at ``y0`` (semi-implicit Euler at the config's dt).
 
@@ -249,21 +275,10 @@ class DMP:
                 f"DMP.integrate: theta must have shape ({n_d}, {n_b}) or ({n}, {n_d}, {n_b}),"
                 f" got {theta.shape}"
             )
-        if not np.all(np.isfinite(theta)):
-            raise ValueError("DMP.integrate: theta contains NaN or inf")
-        y0, goal = self._check_endpoints(y0, goal)
-        g = self.basis_vectors(y0, goal)
+        y0, goal, g = self._checked(theta, y0, goal, "integrate")
         forcing = np.einsum("ndb,ndb->nd", g, theta)
-        tau, dt, az, bz = cfg.time_constant, cfg.dt, cfg.alpha_z, cfg.beta
-        y = np.empty((n, n_d))
-        z = np.empty((n, n_d))
-        zd = np.empty((n, n_d))
-        y[0], z[0] = y0, 0.0
-        for i in range(n):
-            zd[i] = (az * (bz * (goal - y[i]) - z[i]) + forcing[i]) / tau
-            if i + 1 < n:
-                z[i + 1] = z[i] + zd[i] * dt
-                y[i + 1] = y[i] + z[i + 1] / tau * dt
+        y, z, zd = self._euler(forcing, y0, goal)
+        tau = cfg.time_constant
         return DMPTrajectory(
             t=cfg.times(), y=y, yd=z / tau, ydd=zd / tau, forcing=forcing, x=self._x.copy()
         )
@@ -285,24 +300,11 @@ class DMP:
             raise ValueError(
                 f"DMP.integrate_batch: theta must have shape (K, {n}, {n_d}, {n_b}), got {theta.shape}"
             )
-        if not np.all(np.isfinite(theta)):
-            raise ValueError("DMP.integrate_batch: theta contains NaN or inf")
-        y0, goal = self._check_endpoints(y0, goal)
-        g = self.basis_vectors(y0, goal)
+        y0, goal, g = self._checked(theta, y0, goal, "integrate_batch")
         forcing = np.einsum("ndb,kndb->knd", g, theta)
-        tau, dt, az, bz = cfg.time_constant, cfg.dt, cfg.alpha_z, cfg.beta
-        k = theta.shape[0]
         # time-major (N, K, n_dofs) so that every step works on one contiguous block
-        f = np.ascontiguousarray(forcing.transpose(1, 0, 2))
-        y = np.empty((n, k, n_d))
-        z = np.empty((n, k, n_d))
-        zd = np.empty((n, k, n_d))
-        y[0], z[0] = y0, 0.0
-        for i in range(n):
-            zd[i] = (az * (bz * (goal - y[i]) - z[i]) + f[i]) / tau
-            if i + 1 < n:
-                z[i + 1] = z[i] + zd[i] * dt
-                y[i + 1] = y[i] + z[i + 1] / tau * dt
+        y, z, zd = self._euler(np.ascontiguousarray(forcing.transpose(1, 0, 2)), y0, goal)
+        tau = cfg.time_constant
 
         def batch_major(a: np.ndarray) -> np.ndarray:
             return np.ascontiguousarray(a.transpose(1, 0, 2))
