@@ -426,7 +426,7 @@ def parser() -> argparse.ArgumentParser:
     from pi2_ros.bench.recording import CASES as RECORDING_CASES
 
     top = argparse.ArgumentParser(prog="side_by_side.py", description=__doc__.split("\n\n")[0])
-    subs = top.add_subparsers(dest="command", required=True)
+    subs = top.add_subparsers(dest="command", required=True, metavar="{transport,recording}")
     t = subs.add_parser("transport", help="ROS against in-process training, or 1 executor against 2, in "
                                           "alternating blocks of updates, fresh processes every round")
     t.add_argument("--case", choices=sorted(TRANSPORT_CASES), default="dog")
