@@ -25,23 +25,47 @@ from pi2_ros.core.task import RolloutRequest, RolloutResult, Task
 
 __all__ = [
     "CONTRACT_VERSION",
+    "MAX_BASES",
+    "MAX_DOFS",
+    "MAX_STEPS",
     "ContractError",
     "RequestContext",
     "accept_request",
+    "batch_bounds",
     "batch_requests",
     "check_matches_task",
     "check_version",
+    "dmp_bounds",
     "dmp_from_msg",
     "dmp_to_msg",
+    "max_result_bytes",
+    "refused_result",
     "request_batch",
+    "request_bounds",
     "request_from_msg",
     "request_to_msg",
+    "result_bounds",
     "result_from_msg",
     "result_to_msg",
+    "status_bounds",
 ]
 
 #: The contract version this build speaks; every message carries it and a mismatch is refused.
 CONTRACT_VERSION: int = msg.RolloutRequest.CONTRACT_VERSION
+
+# What a receiver accepts at most. Each is checked on the message as it arrived, before anything is
+# allocated for it (a DMP's bases, the expanded noise, a task), so a message claiming 10^12 DOFs costs its
+# receiver a comparison. Generous for every task here (the dog: 12 DOFs, 481 steps; the arm: 50 x 10 bases).
+MAX_DOFS = 1_000
+MAX_BASES = 1_000
+MAX_PARAMETERS = 100_000  # n_dofs * n_bases
+MAX_STEPS = 100_000  # samples of one roll-out
+MAX_NOISE_VALUES = 10_000_000  # n_steps * n_dofs * n_bases: the expanded noise of one roll-out (80 MB)
+MAX_NAME = 256  # characters of an id, a task, host or measurement name
+MAX_TEXT = 4_096  # characters of a result's message
+MAX_TASK_PARAMS = 65_536  # characters of a request's task_params JSON
+MAX_LIST = 256  # tasks of an executor, measurements of a result
+MAX_BATCH = 100_000  # requests or results in one batch
 
 _STATUS_TO_MSG = {"ok": msg.RolloutResult.STATUS_OK, "failed": msg.RolloutResult.STATUS_FAILED,
                   "refused": msg.RolloutResult.STATUS_REFUSED}
@@ -63,6 +87,7 @@ class RequestContext:
         executor_id: the executor meant to run it ("" = any).
         attempt: 0 for the first issue, +1 per reissue.
         return_trajectory: whether the result should carry the joint trajectory.
+        nonce: the learner start's nonce, which results are signed over (:mod:`pi2_ros.signing`).
     """
 
     task: str
@@ -73,6 +98,7 @@ class RequestContext:
     executor_id: str = ""
     attempt: int = 0
     return_trajectory: bool = False
+    nonce: str = ""
     extra: dict[str, Any] = field(default_factory=dict)
 
 
@@ -98,6 +124,93 @@ def check_version(message: Any) -> None:
             f"{type(message).__name__}: contract version {version} is not supported; this build speaks "
             f"contract version {CONTRACT_VERSION} (see msg_defs/README.md)"
         )
+
+
+def _check_name(where: str, field: str, value: str, limit: int = MAX_NAME) -> None:
+    if len(value) > limit:
+        raise ContractError(f"{where}: {field} has {len(value)} characters, at most {limit} are accepted")
+
+
+def _check_length(where: str, field: str, length: int, expected: int | None, limit: int) -> None:
+    if length > limit:
+        raise ContractError(f"{where}: {field} has {length} values, at most {limit} are accepted")
+    if expected is not None and length != expected:
+        raise ContractError(f"{where}: {field} has {length} values, expected {expected}")
+
+
+def dmp_bounds(m: msg.DmpDefinition, where: str = "DmpDefinition") -> int:
+    """Check a DmpDefinition's sizes against the bounds, allocating nothing; returns its sample count N.
+
+    Raises:
+        ContractError: a size beyond its bound (MAX_DOFS, MAX_BASES, MAX_PARAMETERS, MAX_STEPS), a duration or
+            dt that is not finite and positive, or arrays whose lengths are not n_dofs.
+    """
+    n_dofs, n_bases = int(m.n_dofs), int(m.n_bases)
+    for name, value, limit in (("n_dofs", n_dofs, MAX_DOFS), ("n_bases", n_bases, MAX_BASES),
+                               ("n_dofs * n_bases", n_dofs * n_bases, MAX_PARAMETERS)):
+        if value > limit:
+            raise ContractError(f"{where}: {name} = {value} is beyond the bound {limit}")
+    duration, dt = float(m.duration), float(m.dt)
+    if not (math.isfinite(duration) and math.isfinite(dt) and duration > 0 and dt > 0):
+        raise ContractError(f"{where}: duration ({duration}) and dt ({dt}) must be finite and > 0")
+    steps = duration / dt
+    if not steps < MAX_STEPS:
+        raise ContractError(f"{where}: duration / dt = {steps:.6g} samples is beyond the bound {MAX_STEPS}")
+    for name in ("start", "goal", "fit_amplitude"):
+        _check_length(where, name, len(getattr(m, name)), n_dofs, MAX_DOFS)
+    return round(steps) + 1
+
+
+def request_bounds(m: msg.RolloutRequest) -> None:
+    """Check a (complete) RolloutRequest against the bounds before anything is built from it: string sizes,
+    the DMP definition (:func:`dmp_bounds`), theta and noise array lengths, the expanded noise's size.
+
+    Raises:
+        ContractError: naming the field, its size and the bound.
+    """
+    where = "RolloutRequest"
+    for name in ("run_id", "nonce", "executor_id", "task", "signature"):
+        _check_name(where, name, getattr(m, name))
+    where = f"RolloutRequest (run {m.run_id!r}, update {m.update}, roll-out {m.rollout})"
+    _check_name(where, "task_params", m.task_params, MAX_TASK_PARAMS)
+    n_steps = dmp_bounds(m.dmp, f"{where}: DmpDefinition")
+    n_dofs, n_bases = int(m.dmp.n_dofs), int(m.dmp.n_bases)
+    _check_length(where, "theta", len(m.theta), None, MAX_PARAMETERS)
+    if n_steps * n_dofs * n_bases > MAX_NOISE_VALUES:
+        raise ContractError(f"{where}: n_steps * n_dofs * n_bases = {n_steps * n_dofs * n_bases} noise "
+                            f"values is beyond the bound {MAX_NOISE_VALUES}")
+    segments = len(m.noise_start_steps)
+    _check_length(where, "noise_start_steps", segments, None, n_steps)
+    _check_length(where, "noise_basis", len(m.noise_basis), None, n_steps)
+    _check_length(where, "noise", len(m.noise), None, segments * n_dofs * n_bases)
+
+
+def batch_bounds(batch: msg.RolloutRequestBatch) -> None:
+    """Check a RolloutRequestBatch's own sizes (its requests are checked one by one, once filled in)."""
+    _check_length("RolloutRequestBatch", "requests", len(batch.requests), None, MAX_BATCH)
+    _check_length("RolloutRequestBatch", "theta", len(batch.theta), None, MAX_PARAMETERS)
+    _check_name("RolloutRequestBatch", "signature", batch.signature)
+
+
+def status_bounds(m: msg.ExecutorStatus) -> None:
+    """Check an ExecutorStatus's sizes and values (ids, tasks, heartbeat period)."""
+    where = "ExecutorStatus"
+    for name in ("executor_id", "kind", "host", "key_id", "signature"):
+        _check_name(where, name, getattr(m, name))
+    _check_length(where, "tasks", len(m.tasks), None, MAX_LIST)
+    for name in m.tasks:
+        _check_name(where, "a task name", name)
+    period = float(m.heartbeat_period)
+    if not (math.isfinite(period) and 0 < period <= 3600):
+        raise ContractError(f"{where}: heartbeat_period must be in (0, 3600] s, got {period}")
+
+
+def max_result_bytes(n_steps: int, n_dofs: int) -> int:
+    """The largest serialized RolloutResult that can be valid for roll-outs of ``n_steps`` samples and
+    ``n_dofs`` DOFs (state costs, a trajectory, every string and list at its bound): anything longer is
+    refused before it is deserialized."""
+    strings = 5 * (MAX_NAME + 8) + MAX_TEXT + 8
+    return 8 * n_steps * (1 + n_dofs) + MAX_LIST * (MAX_NAME + 16) + strings + 256
 
 
 def _finite(name: str, values: np.ndarray) -> np.ndarray:
@@ -144,6 +257,7 @@ def dmp_from_msg(m: msg.DmpDefinition) -> tuple[DMP, np.ndarray, np.ndarray]:
 
     Equal definitions give the same (read-only) objects: they are built and checked once per process.
     """
+    dmp_bounds(m)
     key = _dmp_key(m)
     found = _DMP_CACHE.get(key)
     if found is None:
@@ -228,6 +342,7 @@ def request_to_msg(request: RolloutRequest, context: RequestContext) -> msg.Roll
     return msg.RolloutRequest(
         contract_version=CONTRACT_VERSION,
         run_id=request.run_id,
+        nonce=context.nonce,
         update=int(request.update),
         rollout=int(request.index),
         evaluation=bool(request.evaluation),
@@ -283,6 +398,7 @@ def request_from_msg(m: msg.RolloutRequest) -> tuple[RolloutRequest, RequestCont
             parameters or noise, malformed noise segments, task parameters that are not a JSON object.
     """
     check_version(m)
+    request_bounds(m)
     where = f"RolloutRequest (run {m.run_id!r}, update {m.update}, roll-out {m.rollout})"
     try:
         dmp, start, goal = dmp_from_msg(m.dmp)
@@ -325,7 +441,7 @@ def request_from_msg(m: msg.RolloutRequest) -> tuple[RolloutRequest, RequestCont
             raise ContractError(f"{where}: noise_start_steps: {exc}") from exc
     try:
         params = json.loads(m.task_params) if m.task_params else {}
-    except json.JSONDecodeError as exc:
+    except (json.JSONDecodeError, RecursionError) as exc:
         raise ContractError(f"{where}: task_params is not JSON: {exc}") from exc
     if not isinstance(params, dict):
         raise ContractError(f"{where}: task_params must be a JSON object, got {type(params).__name__}")
@@ -335,7 +451,7 @@ def request_from_msg(m: msg.RolloutRequest) -> tuple[RolloutRequest, RequestCont
     )
     context = RequestContext(
         task=m.task, task_params=params, dmp=dmp, start=start, goal=goal, executor_id=m.executor_id,
-        attempt=int(m.attempt), return_trajectory=bool(m.return_trajectory),
+        attempt=int(m.attempt), return_trajectory=bool(m.return_trajectory), nonce=m.nonce,
     )
     return request, context
 
@@ -420,11 +536,33 @@ def result_to_msg(
 
 
 def refused_result(m: msg.RolloutRequest, executor_id: str, reason: str) -> msg.RolloutResult:
-    """The answer to a request that cannot be executed: same ids, status REFUSED, the reason."""
+    """The answer to a request that cannot be executed: same ids, status REFUSED, the reason (ids and reason
+    cut to their bounds: a request refused for an oversized id is answered within the bounds)."""
     return msg.RolloutResult(
-        contract_version=CONTRACT_VERSION, run_id=m.run_id, update=m.update, rollout=m.rollout,
-        attempt=m.attempt, executor_id=executor_id, status=msg.RolloutResult.STATUS_REFUSED, message=reason,
+        contract_version=CONTRACT_VERSION, run_id=m.run_id[:MAX_NAME], update=m.update, rollout=m.rollout,
+        attempt=m.attempt, executor_id=executor_id, status=msg.RolloutResult.STATUS_REFUSED,
+        message=reason[:MAX_TEXT],
     )
+
+
+def result_bounds(m: msg.RolloutResult, n_steps: int) -> None:
+    """Check a RolloutResult's sizes: strings, measurements, and arrays of at most one value per sample
+    (state costs) and MAX_DOFS per sample (trajectory)."""
+    where = "RolloutResult"
+    for name in ("run_id", "executor_id", "signature"):
+        _check_name(where, name, getattr(m, name))
+    where = f"RolloutResult from {m.executor_id!r} (update {m.update}, roll-out {m.rollout})"
+    _check_name(where, "message", m.message, MAX_TEXT)
+    _check_length(where, "state_costs", len(m.state_costs), None, n_steps)
+    _check_length(where, "measurement_names", len(m.measurement_names), None, MAX_LIST)
+    _check_length(where, "measurement_values", len(m.measurement_values), None, MAX_LIST)
+    for name in m.measurement_names:
+        _check_name(where, "a measurement name", name)
+    trajectory = len(m.trajectory)
+    _check_length(where, "trajectory", trajectory, None, n_steps * MAX_DOFS)
+    if trajectory % n_steps:
+        raise ContractError(f"{where}: trajectory has {trajectory} values, not a multiple of the {n_steps} "
+                            "samples")
 
 
 def result_from_msg(m: msg.RolloutResult, n_steps: int) -> RolloutResult:
@@ -438,6 +576,7 @@ def result_from_msg(m: msg.RolloutResult, n_steps: int) -> RolloutResult:
             measurement names and values of different lengths.
     """
     check_version(m)
+    result_bounds(m, n_steps)
     where = f"RolloutResult from {m.executor_id!r} (update {m.update}, roll-out {m.rollout})"
     if m.status not in _STATUS_FROM_MSG:
         raise ContractError(f"{where}: unknown status {m.status}")

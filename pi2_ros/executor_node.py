@@ -19,16 +19,18 @@ from rclpy.node import Node
 from pi2_msgs.msg import ExecutorStatus, RolloutRequest, RolloutResult
 from pi2_ros.contract import CONTRACT_VERSION, ContractError, accept_request, refused_result, result_to_msg
 from pi2_ros.core.task import run_rollout
+from pi2_ros.heartbeat import Heartbeat
 from pi2_ros.node_main import run_node
 from pi2_ros.parameters import Param, ParameterError, declare_all
 from pi2_ros.rollout_endpoint import RolloutEndpoint
+from pi2_ros.signing import KEY_FILE_PARAM, KeyFileError, load_key
 from pi2_ros.tasks import TaskCache, registered, task_spec
-from pi2_ros.topics import STATUS, STATUS_QOS
 
 PARAMS = [
     Param("task", "", "task to serve, any installed one; empty: every installed task"),
     Param("executor_id", "", "unique id of this executor; empty: <node name>_<host>_<pid>"),
     Param("heartbeat_period", 0.5, "seconds between two ExecutorStatus messages", low=0.01, high=60.0),
+    KEY_FILE_PARAM,
 ]
 
 
@@ -53,24 +55,27 @@ class TaskExecutorNode(Node):
         self.heartbeat_period = p["heartbeat_period"]
         self._task_for = TaskCache()
         self._done = 0
-        self._status = self.create_publisher(ExecutorStatus, STATUS, STATUS_QOS)
-        RolloutEndpoint(self, self._serve)
-        self.create_timer(self.heartbeat_period, self._announce)
-        self._announce()
-        self.get_logger().info(f"executor {self.executor_id} ready for tasks {self.tasks}")
+        try:
+            key = load_key(p["key_file"])
+        except KeyFileError as exc:
+            raise ParameterError(f"parameter 'key_file': {exc}") from exc
+        self._endpoint = RolloutEndpoint(self, self._serve, self.executor_id, key)
+        self._heartbeat = Heartbeat(self, self._status, self.heartbeat_period, key)
+        self.get_logger().info(
+            f"executor {self.executor_id} ready for tasks {self.tasks} (run key {key.key_id})")
 
-    def _announce(self, state: int = ExecutorStatus.STATE_IDLE) -> None:
-        self._status.publish(ExecutorStatus(
+    def _status(self) -> ExecutorStatus:
+        busy = ExecutorStatus.STATE_BUSY if self._endpoint.busy else ExecutorStatus.STATE_IDLE
+        return ExecutorStatus(
             contract_version=CONTRACT_VERSION, executor_id=self.executor_id, tasks=self.tasks,
-            kind="simulation", host=socket.gethostname(), pid=os.getpid(), state=state,
-            rollouts_done=self._done, heartbeat_period=self.heartbeat_period,
-            stamp=self.get_clock().now().to_msg(),
-        ))
+            kind="simulation", host=socket.gethostname(), pid=os.getpid(), state=busy,
+            rollouts_done=self._done)
+
+    def close(self) -> None:
+        self._heartbeat.close()
 
     def _serve(self, m: RolloutRequest) -> RolloutResult | None:
         """Run one request meant for this executor (a refused result for a malformed one)."""
-        if m.executor_id and m.executor_id != self.executor_id:
-            return None
         t0 = time.perf_counter()
         try:
             request, context, task = accept_request(m, self.tasks, self._task_for)

@@ -5,21 +5,27 @@ first), publishes one RolloutRequestBatch per executor (the transport's per-mess
 per executor, not once per roll-out), and spins the node until every request has one valid result, taken
 from result batches and single results alike. Along the way it:
 
-- reissues a roll-out to another executor when its result is FAILED or REFUSED, breaks the contract
-  (NaN costs, wrong sizes, other contract version), passes its deadline (``rollout_timeout`` from its send,
-  or from its start on a serial executor such as a robot: :mod:`pi2_ros.rollout_deadlines`), or when its
-  executor stops sending heartbeats (dead);
-- ignores duplicates and results of other runs or of requests no longer pending;
+- takes only what :class:`~pi2_ros.acceptance.Acceptance` judges genuine: results signed with the run key
+  for this learner start, from the executor the roll-out was sent to, and signed heartbeats; everything else
+  is counted and logged, never recorded, never a reason to reissue or fail;
+- reissues a roll-out to another executor when its executor answers FAILED or REFUSED or with a result that
+  breaks the contract (NaN costs, wrong sizes), when it passes its deadline (``rollout_timeout`` from its
+  send, or from its start on a serial executor such as a robot: :mod:`pi2_ros.rollout_deadlines`; the
+  executor is then excluded: it announces itself but does not answer), or when its executor stops sending
+  heartbeats (dead);
+- ignores duplicates and results of requests no longer pending;
 - keeps going when an executor dies or a new one joins (new ones get work from the next assignment on).
 
-Executors are known from their ExecutorStatus heartbeats; one not heard from for ``heartbeat_timeout``
-seconds is dead. Nothing here knows what a task is: the learner never knows where roll-outs run.
+Executors are known from their signed ExecutorStatus heartbeats; one not heard from for
+``heartbeat_timeout`` seconds is dead. Nothing here knows what a task is: the learner never knows where
+roll-outs run.
 """
 
 from __future__ import annotations
 
 import functools
 import math
+import secrets
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -30,17 +36,12 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 
 from pi2_msgs.msg import ExecutorStatus, RolloutRequestBatch, RolloutResult, RolloutResultBatch
-from pi2_ros.contract import (
-    ContractError,
-    RequestContext,
-    check_version,
-    request_batch,
-    request_to_msg,
-    result_from_msg,
-)
+from pi2_ros.acceptance import Acceptance
+from pi2_ros.contract import ContractError, RequestContext, request_batch, request_to_msg, result_from_msg
 from pi2_ros.core.task import RolloutRequest
 from pi2_ros.core.task import RolloutResult as CoreResult
 from pi2_ros.rollout_deadlines import RolloutDeadlines
+from pi2_ros.signing import RunKey, load_key
 from pi2_ros.topics import REQUEST_BATCHES, RESULT_BATCHES, RESULTS, STATUS, STATUS_QOS, WORK_QOS
 
 __all__ = ["ExecutorGone", "RosExecutorPool"]
@@ -79,7 +80,11 @@ class RosExecutorPool:
 
     Args:
         node: the learner's node (its default callback group is spun here).
-        context: task name/parameters and DMP every request carries (attempt and executor_id are set here).
+        context: task name/parameters and DMP every request carries (attempt, executor_id and nonce are set
+            here).
+        key: the run key: requests are signed with it, results and heartbeats must be (default: this host's
+            default key, :func:`pi2_ros.signing.load_key`).
+        run_id: the run's id, whose results count (default: that of the requests submitted).
         rollout_timeout: seconds before a roll-out is reissued to another executor (from its send; on a
             serial executor from its start there, :mod:`pi2_ros.rollout_deadlines`).
         heartbeat_timeout: seconds without a heartbeat after which an executor counts as dead.
@@ -94,6 +99,8 @@ class RosExecutorPool:
         self,
         node: Node,
         context: RequestContext,
+        key: RunKey | None = None,
+        run_id: str | None = None,
         rollout_timeout: float = 30.0,
         heartbeat_timeout: float = 3.0,
         executor_wait: float = 60.0,
@@ -109,6 +116,14 @@ class RosExecutorPool:
         self.max_attempts = max_attempts
         self.on_message = on_message
         self.peers: dict[str, _Peer] = {}
+        self.key = key = key if key is not None else load_key()
+        self.nonce = secrets.token_hex(8)  # fresh at every start: results for an earlier one do not verify
+        cfg = context.dmp.config
+        self.acceptance = Acceptance(key, self.nonce, run_id, cfg.n_steps, cfg.n_dofs,
+                                     node.get_logger().warning)
+        self.excluded: set[str] = set()  # announced themselves, but a roll-out sent to them was not answered
+        self._largest_batch = 1
+        self._callbacks = 0  # callbacks run so far (to tell when the queue is drained)
         # (kind, message, bytes, the results it holds), as received
         self._inbox: list[tuple[str, Any, bytes, list[RolloutResult]]] = []
         self._pub = node.create_publisher(RolloutRequestBatch, REQUEST_BATCHES, WORK_QOS)
@@ -121,7 +136,6 @@ class RosExecutorPool:
         # at every call, which costs more than a small message's whole round trip.
         self._executor = SingleThreadedExecutor(context=node.context)
         self._executor.add_node(node)
-        self._warned_versions: set[str] = set()
         self._warned_slow: set[str] = set()
         self._open = False  # a submitted batch not collected yet
         self._deferred: list[Callable[[], None]] = []
@@ -129,22 +143,34 @@ class RosExecutorPool:
         self.served: dict[str, int] = {}  # accepted results per executor
 
     def _on_result(self, raw: bytes) -> None:
-        m = deserialize_message(raw, RolloutResult)
-        self._inbox.append(("result", m, raw, [m]))
+        self._receive("result", raw, RolloutResult, 1)
 
     def _on_result_batch(self, raw: bytes) -> None:
-        m = deserialize_message(raw, RolloutResultBatch)
-        self._inbox.append(("result_batch", m, raw, list(m.results)))
+        self._receive("result_batch", raw, RolloutResultBatch, self._largest_batch + 1)
+
+    def _receive(self, kind: str, raw: bytes, cls: type, results: int) -> None:
+        """Queue a received message if its size can be valid (checked before it is deserialized), it
+        deserializes, and every result in it is genuine (:meth:`Acceptance.genuine_result`: an executor's
+        batch holds nothing else). Only queued messages are ever looked at again or recorded."""
+        self._callbacks += 1
+        what = "results" if kind == "result" else "result batches"
+        if not self.acceptance.raw_size_ok(raw, results, what):
+            return
+        try:
+            m = deserialize_message(raw, cls)
+        except Exception as exc:  # bytes that are no such message: nothing to act on
+            self.acceptance.ignored.add(f"ignored {what} that do not deserialize", str(exc)[:200])
+            return
+        inner = [m] if kind == "result" else list(m.results)
+        if all(map(self.acceptance.genuine_result, inner)):  # stops at the first that is not
+            self._inbox.append((kind, m, raw, inner))
+
 
     # --- executors ----------------------------------------------------------------------------------
 
     def _on_status(self, m: ExecutorStatus) -> None:
-        try:
-            check_version(m)
-        except ContractError as exc:
-            if m.executor_id not in self._warned_versions:
-                self._warned_versions.add(m.executor_id)
-                self.node.get_logger().error(f"ignoring executor {m.executor_id!r}: {exc}")
+        self._callbacks += 1
+        if not self.acceptance.genuine_status(m):
             return
         if self.context.task not in m.tasks:
             return
@@ -154,6 +180,7 @@ class RosExecutorPool:
         peer = self.peers.get(m.executor_id)
         if peer is None:
             peer = self.peers[m.executor_id] = _Peer(m.executor_id, list(m.tasks), time.monotonic())
+            self.excluded.discard(m.executor_id)  # (re)started: a fresh chance
             self.node.get_logger().info(f"executor {m.executor_id} joined")
         else:
             peer.last_seen = time.monotonic()
@@ -188,23 +215,69 @@ class RosExecutorPool:
     def live(self) -> list[str]:
         """Ids of the executors heard from within ``heartbeat_timeout``, sorted."""
         now = time.monotonic()
+        if any(now - peer.last_seen > self.heartbeat_timeout for peer in self.peers.values()):
+            self._drain()  # the learner may have been busy: take the heartbeats waiting first
+            now = time.monotonic()
         for peer in list(self.peers.values()):
             if now - peer.last_seen > self.heartbeat_timeout:
                 self.node.get_logger().warning(f"executor {peer.executor_id} is silent: considered dead")
                 del self.peers[peer.executor_id]
         return sorted(self.peers)
 
-    def wait_for_executors(self, count: int, timeout: float) -> list[str]:
-        """Spin until ``count`` executors are live and subscribed, or ``timeout`` s pass; returns live ids."""
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if len(self.live()) >= count and self._pub.get_subscription_count() >= count:
+    def available(self) -> list[str]:
+        """Live executors that have not been excluded for leaving a roll-out unanswered, sorted."""
+        return [e for e in self.live() if e not in self.excluded]
+
+    def wait_for_executors(self, count: int, timeout: float, stop: Callable[[], bool] = lambda: False,
+                           report_every: float = 5.0) -> list[str]:
+        """Spin until ``count`` executors are live and subscribed, ``stop()`` is true, or ``timeout`` s pass;
+        says what it waits for at once and every ``report_every`` s. Returns the live ids."""
+        start = time.monotonic()
+        deadline, report = start + timeout, start
+        while time.monotonic() < deadline and not stop():
+            live = self.available()
+            if len(live) >= count and self._pub.get_subscription_count() >= count:
                 break
+            if time.monotonic() >= report:
+                report += report_every
+                self.node.get_logger().info(
+                    f"waiting for executors for task {self.context.task!r}: {len(live)} of {count} live "
+                    f"{live}, {time.monotonic() - start:.0f} of {timeout:.0f} s"
+                    + (f"; {self.acceptance.ignored.summary()}" if self.acceptance.ignored.counts else ""))
             self._spin(0.05)
-        return self.live()
+        return self.available()
 
     def _spin(self, timeout: float) -> None:
         self._executor.spin_once(timeout_sec=timeout)
+
+    def spin_until(self, condition: Callable[[], bool], timeout: float) -> None:
+        """Spin the learner's node until ``condition()`` holds or ``timeout`` s pass."""
+        deadline = time.monotonic() + timeout
+        while not condition() and time.monotonic() < deadline:
+            self._spin(0.05)
+
+    def _drain(self, limit: int = 1000) -> None:
+        """Run the callbacks that are ready now, without waiting (at most ``limit``)."""
+        for _ in range(limit):
+            before = self._callbacks
+            self._executor.spin_once(timeout_sec=0.0)
+            if self._callbacks == before:
+                return
+
+    def _exclude(self, executor_id: str, reason: str) -> None:
+        """Give ``executor_id`` no more roll-outs while others are available, until it answers again."""
+        if executor_id in self.excluded or executor_id not in self.peers:
+            return
+        self.excluded.add(executor_id)
+        self.node.get_logger().warning(
+            f"executor {executor_id} announces itself but left a roll-out unanswered ({reason}): excluded, it "
+            "gets no roll-outs while other executors are available, until it answers")
+
+    def _readmit(self, executor_id: str) -> None:
+        if executor_id in self.excluded:
+            self.excluded.discard(executor_id)
+            self.node.get_logger().info(f"executor {executor_id} answered again: readmitted")
+
 
     def close(self) -> None:
         """Release the pool's executor (the node stays)."""
@@ -219,7 +292,8 @@ class RosExecutorPool:
         deadline = time.monotonic() + self.executor_wait
         waiting = False
         while True:
-            live = [e for e in self.live() if self.peers[e].ready]
+            # an excluded executor rather than none
+            live = [e for e in self.available() or self.live() if self.peers[e].ready]
             fresh = [e for e in live if e not in pending.tried] or live
             if fresh:
                 break
@@ -240,7 +314,8 @@ class RosExecutorPool:
         req = pending.request
         self.deadlines.sent(_key(req), target, pending.sent_at)
         self.peers[target].outstanding.add(index)
-        ctx = RequestContext(**{**self.context.__dict__, "executor_id": target, "attempt": pending.attempt})
+        ctx = RequestContext(**{**self.context.__dict__, "executor_id": target, "attempt": pending.attempt,
+                                "nonce": self.nonce})
         return target, request_to_msg(pending.request, ctx)
 
     def _say_waiting(self) -> None:
@@ -259,7 +334,7 @@ class RosExecutorPool:
             by_target.setdefault(target, []).append(m)
         out = []
         for msgs in by_target.values():
-            batch = request_batch(msgs)
+            batch = self.key.sign(request_batch(msgs))
             raw = serialize_message(batch)
             self._pub.publish(raw)
             out.append((batch, raw))
@@ -292,6 +367,9 @@ class RosExecutorPool:
         keys = {(r.update, r.index): i for i, r in enumerate(requests)}
         if len(keys) != len(requests):
             raise ValueError("execute: requests of one batch must have distinct (update, index)")
+        self._largest_batch = max(self._largest_batch, len(requests))
+        if requests:
+            self.acceptance.run_id = requests[0].run_id
         pending = {i: _Pending(r) for i, r in enumerate(requests)}
         sent = self._publish([self._assign(i, pending[i]) for i in sorted(pending)])
         # Recorded after the whole batch is out, so that recording never holds back an executor's work.
@@ -326,24 +404,31 @@ class RosExecutorPool:
 
     def _take(self, received: list[RolloutResult], requests: list[RolloutRequest],
               keys: dict[tuple[int, int], int], pending: dict[int, _Pending],
-              results: list[CoreResult | None], n_steps: int) -> None:
-        """Accept the received result messages that answer a pending request of this batch."""
-        for m in received:
-            if m.run_id != requests[0].run_id:
-                continue
+              results: list[CoreResult | None], n_steps: int) -> bool:
+        """Accept the received (genuine) result messages that answer a pending request of this batch; returns
+        whether any of them answers a roll-out as it was sent (only such messages are recorded)."""
+        genuine = False
+        for m in received:  # each genuine already (_receive)
             i = keys.get((m.update, m.rollout))
-            if i is None or i not in pending:
+            p = pending.get(i) if i is not None else None
+            if p is not None and not (m.attempt < len(p.tried) and p.tried[m.attempt] == m.executor_id):
+                self.acceptance.not_sent(m)
+                continue
+            genuine = True
+            self._readmit(m.executor_id)
+            if p is None:
                 continue  # another batch's, or a duplicate of a finished roll-out
-            p = pending[i]
             if m.executor_id == p.executor_id:
                 self.deadlines.progress(m.executor_id, time.monotonic())
+            current = m.executor_id == p.executor_id and m.attempt == p.attempt
             try:
                 result = result_from_msg(m, n_steps)
             except ContractError as exc:
-                self._retry(i, p, f"result refused: {exc}")
+                if current:
+                    self._retry(i, p, f"result refused: {exc}")
                 continue
             if not result.ok:
-                if m.executor_id == p.executor_id:
+                if current:
                     self._retry(i, p, f"{result.status} on {m.executor_id}: {result.message}")
                 continue
             results[i] = result
@@ -352,6 +437,7 @@ class RosExecutorPool:
                 self.peers[p.executor_id].outstanding.discard(i)
             self.deadlines.done(_key(p.request))
             del pending[i]
+        return genuine
 
     def _wait(self, requests: list[RolloutRequest], keys: dict[tuple[int, int], int],
               pending: dict[int, _Pending], results: list[CoreResult | None], n_steps: int) -> None:
@@ -362,15 +448,16 @@ class RosExecutorPool:
             self._spin(0.1)
             inbox, self._inbox[:] = list(self._inbox), []
             for kind, received, raw, inner in inbox:
-                if self.on_message is not None:
+                genuine = self._take(inner, requests, keys, pending, results, n_steps)
+                if genuine and self.on_message is not None:
                     # recorded once the next batch is out, while the executors compute (the learner needs
                     # these results first): at most the batch being processed is not on disk yet
                     self.after_next_send(functools.partial(self.on_message, kind, received, raw))
-                self._take(inner, requests, keys, pending, results, n_steps)
             live = set(self.live())
             expired = dict(self.deadlines.expired(time.monotonic()))
             for i, p in list(pending.items()):
                 if p.executor_id not in live:
                     self._retry(i, p, f"executor {p.executor_id} died")
                 elif _key(p.request) in expired:
+                    self._exclude(p.executor_id, expired[_key(p.request)])
                     self._retry(i, p, expired[_key(p.request)])

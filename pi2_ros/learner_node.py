@@ -36,6 +36,8 @@ from pi2_ros.core.updaters import UPDATERS
 from pi2_ros.executor_pool import ExecutorGone, RosExecutorPool
 from pi2_ros.node_main import run_node
 from pi2_ros.parameters import Param, ParameterError, declare_all, set_values
+from pi2_ros.run_guard import RunIdGuard
+from pi2_ros.signing import KEY_FILE_PARAM, KeyFileError, load_key
 from pi2_ros.tasks import make_task, registered
 from pi2_ros.topics import (
     LATCHED_QOS,
@@ -91,6 +93,7 @@ PARAMS = [
     Param("bag", "", "record every request, result and update to this new rosbag2 (MCAP) folder; empty: off"),
     Param("resume_from", "", "continue the run recorded in this bag (its configuration; recorded results "
           "answer the replayed roll-outs, then the live executors); empty: a new run"),
+    KEY_FILE_PARAM,
 ]
 
 
@@ -213,8 +216,12 @@ class LearnerNode(Node):
             task=self.config.task, task_params=self.config.task_params, dmp=dmp,
             start=self.task.start, goal=self.task.goal, return_trajectory=self.params["return_trajectories"],
         )
+        try:
+            key = load_key(self.params["key_file"])
+        except KeyFileError as exc:
+            raise ParameterError(f"parameter 'key_file': {exc}") from exc
         self.pool = RosExecutorPool(
-            self, context, rollout_timeout=self.params["rollout_timeout"],
+            self, context, key, self.config.learner.run_id, rollout_timeout=self.params["rollout_timeout"],
             heartbeat_timeout=self.params["heartbeat_timeout"], executor_wait=self.params["executor_wait"],
             max_attempts=self.params["max_attempts"], on_message=self.on_message,
         )
@@ -264,11 +271,16 @@ class LearnerNode(Node):
                 log.error(f"training stopped: {exc}")
                 return 1
             log.info(f"recording to {self.params['bag']}")
+        guard = RunIdGuard(self, info)
         self.run_info_pub.publish(info)
+        wanted = self.params["min_executors"]
+        live = self.pool.wait_for_executors(wanted, self.params["executor_wait"], stop=guard.found)
+        refusal = guard.check(self.pool.spin_until)
+        if refusal is not None:
+            log.error(f"not starting: {refusal}")
+            return 1
         if self.resume is not None:
             log.info(self.resume.summary())
-        wanted = self.params["min_executors"]
-        live = self.pool.wait_for_executors(wanted, self.params["executor_wait"])
         if len(live) < wanted:
             log.error(f"only {len(live)} of {wanted} executors for task {cfg.task!r} appeared within "
                       f"{self.params['executor_wait']:.0f} s; is an executor running in ROS_DOMAIN_ID?")
@@ -294,6 +306,8 @@ class LearnerNode(Node):
             f"noiseless cost {curve[0]:.6g} -> {curve[-1]:.6g}; {self.pool.reissues} reissued; "
             f"roll-outs per executor {dict(sorted(self.pool.served.items()))}"
         )
+        if self.pool.acceptance.ignored.counts:
+            log.warning(f"ignored along the run: {self.pool.acceptance.ignored.summary()}")
         # Reliable delivery ends with the publisher: let every subscriber acknowledge the last updates first.
         if not self.updates_pub.wait_for_all_acked(Duration(seconds=5.0)):
             log.warning("not every subscriber acknowledged the last policy updates within 5 s")

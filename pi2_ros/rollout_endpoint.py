@@ -1,26 +1,55 @@
 """The executor's end of the roll-out topics: requests come single or batched, results go back alike.
 
-An executor node hands each request message to its ``handle`` function, which returns the result message (or
-None when the request is not for this executor, or when the result will come later, as on a robot). A
-RolloutRequestBatch is answered with one RolloutResultBatch of the results ``handle`` returned, a single
-RolloutRequest with a single RolloutResult. Topics and QoS: :mod:`pi2_ros.topics`, msg_defs/README.md.
+An executor node hands each request message meant for it to its ``handle`` function, which returns the
+result message (or None when the result will come later, as on a robot: the node then sends it with
+:meth:`RolloutEndpoint.publish`). A RolloutRequestBatch is answered with one RolloutResultBatch of the results
+``handle`` returned, a single RolloutRequest with a single RolloutResult. Topics and QoS:
+:mod:`pi2_ros.topics`, msg_defs/README.md.
+
+Before ``handle`` sees a request, the endpoint checks it in this order, and answers a failed check with a
+refused result saying why (docs/security.md):
+
+1. addressed to another executor: ignored (every executor sees every request);
+2. its contract version and its sizes against the contract's bounds (:func:`pi2_ros.contract.request_bounds`),
+   before anything is allocated for it;
+3. signed with this executor's run key (the batch's signature covers a batched request): only the learner
+   that holds the key gives work.
+
+Anything ``handle`` raises is answered as a refusal naming the exception, and the executor goes on serving.
+Every result and refusal leaves signed with the run key over its request's nonce.
 
 An executor shared by several runs (learners) answers their batches in turn (:mod:`pi2_ros.fair_queue`):
-before it starts a batch, it takes every batch already received, and serves the runs round-robin.
+before it starts a batch, it takes every batch already received, and serves the runs round-robin. Only
+signed batches with requests for this executor are queued; an unsigned one is refused at once.
 """
 
 from __future__ import annotations
 
+import traceback
+from collections import OrderedDict
 from collections.abc import Callable
 
 from rclpy.node import Node
 
 from pi2_msgs.msg import RolloutRequest, RolloutRequestBatch, RolloutResult, RolloutResultBatch
-from pi2_ros.contract import CONTRACT_VERSION, batch_requests
+from pi2_ros.contract import (
+    CONTRACT_VERSION,
+    ContractError,
+    batch_bounds,
+    batch_requests,
+    check_version,
+    refused_result,
+    request_bounds,
+)
+from pi2_ros.counted_log import CountedLog
 from pi2_ros.fair_queue import FairQueue
+from pi2_ros.signing import RunKey
 from pi2_ros.topics import REQUEST_BATCHES, REQUESTS, RESULT_BATCHES, RESULTS, WORK_QOS
 
 __all__ = ["RolloutEndpoint"]
+
+# Requests answered later (a robot's): their nonces until the result is sent. A robot holds a handful.
+_MAX_LATER = 10_000
 
 
 class RolloutEndpoint:
@@ -28,11 +57,24 @@ class RolloutEndpoint:
 
     Args:
         node: the executor node.
-        handle: request message -> result message, or None (not answered now).
+        handle: request message -> result message, or None (answered later with :meth:`publish`).
+        executor_id: this executor's id: requests addressed to another one are not its business.
+        key: the run key requests must be signed with, and results are signed with.
+
+    Attributes:
+        busy: a request is being handled right now (for the executor's heartbeat).
+        refused: counts of the requests refused before ``handle``, by reason.
     """
 
-    def __init__(self, node: Node, handle: Callable[[RolloutRequest], RolloutResult | None]) -> None:
+    def __init__(self, node: Node, handle: Callable[[RolloutRequest], RolloutResult | None], executor_id: str,
+                 key: RunKey) -> None:
+        self._node = node
         self._handle = handle
+        self.executor_id = executor_id
+        self._key = key
+        self.busy = False
+        self.refused = CountedLog(node.get_logger().warning)
+        self._later: OrderedDict[tuple[str, int, int, int], str] = OrderedDict()
         self._results = node.create_publisher(RolloutResult, RESULTS, WORK_QOS)
         self._batches = node.create_publisher(RolloutResultBatch, RESULT_BATCHES, WORK_QOS)
         node.create_subscription(RolloutRequest, REQUESTS, self._on_request, WORK_QOS)
@@ -41,8 +83,13 @@ class RolloutEndpoint:
         self._queue: FairQueue[RolloutRequestBatch] = FairQueue()
         self._serve_later = node.create_guard_condition(self._serve_next)
 
+    def _mine(self, m: RolloutRequest) -> bool:
+        return not m.executor_id or m.executor_id == self.executor_id
+
     def _on_request(self, m: RolloutRequest) -> None:
-        result = self._handle(m)
+        if not self._mine(m):
+            return
+        result = self._answer(m, signed=self._key.verify(m))
         if result is not None:
             self._results.publish(result)
 
@@ -51,7 +98,20 @@ class RolloutEndpoint:
         self._serve_next()
 
     def _put(self, batch: RolloutRequestBatch) -> None:
-        self._queue.put(batch.requests[0].run_id if batch.requests else "", batch)
+        """Queue ``batch`` in its run's turn if it is within the bounds, has requests for this executor and
+        is signed with the run key (checked as sent, before its requests are filled in); refuse it at once
+        if it is not signed."""
+        try:
+            batch_bounds(batch)
+        except ContractError as exc:  # too large to answer request by request
+            self.refused.add("refused request batches beyond the bounds", str(exc))
+            return
+        if not any(self._mine(m) for m in batch.requests):
+            return
+        if self._key.verify(batch):
+            self._queue.put(batch.requests[0].run_id, batch)
+        else:
+            self._answer_batch(batch, signed=False)
 
     def _take_received(self) -> None:
         """Queue every batch already received (those the executor would call back next), so that the turn
@@ -70,12 +130,52 @@ class RolloutEndpoint:
         batch = self._queue.get()
         if batch is None:
             return
-        results = [r for r in map(self._handle, batch_requests(batch)) if r is not None]
-        if results:
-            self._batches.publish(RolloutResultBatch(contract_version=CONTRACT_VERSION, results=results))
+        self._answer_batch(batch, signed=True)
         if len(self._queue):
             self._serve_later.trigger()
 
+    def _answer_batch(self, batch: RolloutRequestBatch, signed: bool) -> None:
+        mine = [m for m in batch_requests(batch) if self._mine(m)]
+        results = [r for r in (self._answer(m, signed) for m in mine) if r is not None]
+        if results:
+            self._batches.publish(RolloutResultBatch(contract_version=CONTRACT_VERSION, results=results))
+
+    def _refuse(self, m: RolloutRequest, reason: str, why: str) -> RolloutResult:
+        """A signed refusal of ``m``; ``reason`` (fixed text) is counted, ``why`` is what the answer says."""
+        self.refused.add(reason, f"roll-out {m.update}/{m.rollout} of run {m.run_id[:64]!r}: {why[:500]}")
+        return self._sign(refused_result(m, self.executor_id, why), m.nonce)
+
+    def _answer(self, m: RolloutRequest, signed: bool) -> RolloutResult | None:
+        try:
+            check_version(m)
+            request_bounds(m)
+        except ContractError as exc:
+            return self._refuse(m, "refused requests that break the contract", str(exc))
+        if not signed:
+            return self._refuse(m, "refused requests not signed with this executor's run key",
+                                "request not signed with this executor's run key "
+                                f"(key id {self._key.key_id})")
+        self.busy = True
+        try:
+            result = self._handle(m)
+        except Exception as exc:  # one request's failure, whatever it is, is that request's answer
+            self._node.get_logger().error(
+                f"roll-out {m.update}/{m.rollout}: {traceback.format_exc()[-2000:]}")
+            return self._refuse(m, "requests whose handling raised", f"{type(exc).__name__}: {exc}")
+        finally:
+            self.busy = False
+        if result is None:
+            self._later[(m.run_id, m.update, m.rollout, m.attempt)] = m.nonce
+            while len(self._later) > _MAX_LATER:
+                self._later.popitem(last=False)
+            return None
+        return self._sign(result, m.nonce)
+
+    def _sign(self, result: RolloutResult, nonce: str) -> RolloutResult:
+        return self._key.sign(result, nonce)
+
     def publish(self, result: RolloutResult) -> None:
-        """Send a result that ``handle`` did not return (one that finished later)."""
-        self._results.publish(result)
+        """Send a result that ``handle`` did not return (one that finished later), signed over the nonce of
+        the request it answers."""
+        nonce = self._later.pop((result.run_id, result.update, result.rollout, result.attempt), "")
+        self._results.publish(self._sign(result, nonce))

@@ -41,6 +41,9 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_LOCALHOST_ONLY", None)
 _LOG_DIR = tempfile.mkdtemp(prefix="pi2-test-roslog-")
 os.environ["ROS_LOG_DIR"] = _LOG_DIR
+# The default run key ($ROS_HOME/pi2/run.key) of this test run: every node the tests start and the tests'
+# own in-process nodes share it, as the nodes of one user on one host do.
+os.environ["ROS_HOME"] = tempfile.mkdtemp(prefix="pi2-test-roshome-")
 # rclpy does not need it, ament_index_python and `ros2 run` do: the venv is the ament prefix.
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 

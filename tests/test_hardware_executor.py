@@ -47,6 +47,7 @@ from pi2_ros.core.task import RolloutRequest as CoreRequest  # noqa: E402
 from pi2_ros.core.task import run_rollout  # noqa: E402
 from pi2_ros.executors.hardware.node import COMMAND_QOS, JOINT_STATE_QOS, OPERATOR_QOS  # noqa: E402
 from pi2_ros.processes import NodeProcess  # noqa: E402
+from pi2_ros.signing import load_key  # noqa: E402
 from pi2_ros.tasks import make_task  # noqa: E402
 from pi2_ros.topics import REQUESTS, RESULTS, WORK_QOS  # noqa: E402
 
@@ -155,7 +156,7 @@ class Operator:
             assert self.spin_until(lambda: len(self.states) > 5, 30), robot.output()
 
     def send(self, message) -> None:
-        self.requests.publish(message)
+        self.requests.publish(load_key().sign(message))  # as the learner does, holding the run key
 
     def result(self, rollout: int, timeout: float = 20.0) -> RolloutResult:
         found = lambda: [r for r in self.results if r.rollout == rollout]  # noqa: E731

@@ -14,6 +14,7 @@ rclpy = pytest.importorskip("rclpy")
 from rclpy.node import Node  # noqa: E402
 from rosprocs import start_executor, start_learner  # noqa: E402
 
+from pi2_msgs import msg  # noqa: E402
 from pi2_msgs.msg import (  # noqa: E402
     PolicyUpdate,
     RolloutRequest,
@@ -27,6 +28,7 @@ from pi2_ros.core.executors import SerialExecutor  # noqa: E402
 from pi2_ros.core.task import RolloutRequest as CoreRequest  # noqa: E402
 from pi2_ros.learner_node import default_parameters, run_config_from_parameters  # noqa: E402
 from pi2_ros.processes import NodeProcess  # noqa: E402
+from pi2_ros.signing import load_key  # noqa: E402
 from pi2_ros.tasks import make_task  # noqa: E402
 from pi2_ros.topics import (  # noqa: E402
     REQUEST_BATCHES,
@@ -87,6 +89,19 @@ class Watcher:
             if condition():
                 return
             self.executor.spin_once(timeout_sec=0.02)
+        logs = "\n".join(f"--- {p.name}:\n{p.output()[-3000:]}" for p in procs)
+        raise AssertionError(f"timed out waiting for {what}\n{logs}")
+
+    def exchange(self, send, answered, timeout: float, what: str, procs=(), every: float = 1.0) -> None:
+        """Call ``send()`` now and every ``every`` s until ``answered()`` (a handshake over the graph)."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            send()
+            end = min(deadline, time.monotonic() + every)
+            while time.monotonic() < end:
+                if answered():
+                    return
+                self.executor.spin_once(timeout_sec=0.02)
         logs = "\n".join(f"--- {p.name}:\n{p.output()[-3000:]}" for p in procs)
         raise AssertionError(f"timed out waiting for {what}\n{logs}")
 
@@ -204,22 +219,28 @@ def test_nan_costs_are_refused_and_reissued(tmp_path, watcher, procs):
 def test_malformed_requests_are_refused_with_reasons_and_the_executor_keeps_serving(tmp_path, watcher, procs):
     procs.append(start_executor(tmp_path, "arm_x"))
     pub = watcher.node.create_publisher(RolloutRequest, REQUESTS, WORK_QOS)
-    watcher.spin_until(lambda: pub.get_subscription_count() >= 1 and watcher.matched(RESULTS), 30,
-                       "the executor", procs)
+    key = load_key()  # the test stands for the learner: it holds the run key
     task = make_task("viapoint", {"n_dofs": 2})
     n, d, b = task.dmp_config.n_steps, task.dmp_config.n_dofs, task.dmp_config.n_bases
     ctx = RequestContext(task="viapoint", task_params={"n_dofs": 2}, dmp=task.dmp(), start=task.start,
-                         goal=task.goal, executor_id="arm_x")
+                         goal=task.goal, executor_id="arm_x", nonce="n0")
 
-    def request(index: int, **changes) -> RolloutRequest:
+    def request(index: int, sign: bool = True, **changes) -> RolloutRequest:
         theta = task.initial_theta()
         m = request_to_msg(CoreRequest("bad", 0, index, theta, np.zeros((n, d, b))), ctx)
         for k, v in changes.items():
             setattr(m, k, v)
-        return m
+        return key.sign(m) if sign else m
 
+    # Both directions matched before anything is sent: a request published before the executor's subscription
+    # has matched this publisher is dropped, and so is a result published before this node's subscription
+    # matched the executor's publisher. A valid request sent again until its answer is back proves both.
+    watcher.exchange(lambda: pub.publish(request(100)),
+                     lambda: any(r.rollout == 100 for r in watcher.results), 60,
+                     "the executor's first answer", procs)
     nan_theta = task.initial_theta().reshape(-1)
     nan_theta[3] = np.nan
+    big = msg.DmpDefinition(n_dofs=4_000_000_000, n_bases=10, duration=0.5, dt=0.01)
     cases = {
         0: (request(0, theta=np.zeros(d * b + 1)), "theta has 21 values, expected n_dofs * n_bases"),
         1: (request(1, theta=nan_theta), "theta holds a non-finite value"),
@@ -227,27 +248,35 @@ def test_malformed_requests_are_refused_with_reasons_and_the_executor_keeps_serv
         3: (request(3, contract_version=CONTRACT_VERSION + 1), f"contract version {CONTRACT_VERSION + 1}"),
         4: (request(4, noise_start_steps=[0, 3], noise=np.ones(d * b)), "noise has 20 values"),
         5: (request(5, task_params='{"n_dofs": 3}'), "request's DMP has n_dofs = 2, task 'viapoint' has 3"),
+        6: (request(6, sign=False), "request not signed with this executor's run key"),
+        7: (request(7, dmp=big, sign=False), "n_dofs = 4000000000 is beyond the bound 1000"),
+        8: (request(8, task_params="[" * 60_000 + "]" * 60_000), "task_params has 120000 characters"),
+        9: (request(9, task_params="[" * 30_000 + "]" * 30_000), "task_params is not JSON"),
     }
     for m, _ in cases.values():
         pub.publish(m)
-    pub.publish(request(6))
-    watcher.spin_until(lambda: len(watcher.results) >= len(cases) + 1, 30, "every answer", procs)
+    pub.publish(request(10))
+    watcher.spin_until(lambda: {r.rollout for r in watcher.results} >= set(cases) | {10}, 60, "every answer",
+                       procs)
     by_index = {r.rollout: r for r in watcher.results}
     for index, (_, reason) in cases.items():
         r = by_index[index]
         assert r.status == RolloutResult.STATUS_REFUSED, (index, r.message)
         assert reason in r.message, (index, r.message)
-    assert by_index[6].status == RolloutResult.STATUS_OK
-    assert len(by_index[6].state_costs) == n
+    assert by_index[10].status == RolloutResult.STATUS_OK
+    assert len(by_index[10].state_costs) == n
+    assert all(key.verify(r, "n0") for r in watcher.results), "each answer is signed over its request's nonce"
     # a batch is answered by one result batch, a refusal and a result in request order
     batch_pub = watcher.node.create_publisher(RolloutRequestBatch, REQUEST_BATCHES, WORK_QOS)
-    watcher.spin_until(lambda: batch_pub.get_subscription_count() >= 1 and watcher.matched(RESULT_BATCHES),
-                       30, "the executor's batch topics", procs)
-    batch_pub.publish(RolloutRequestBatch(requests=[request(7, task="juggling"), request(8)]))
+    batch = lambda *rs: key.sign(RolloutRequestBatch(requests=list(rs)))  # noqa: E731
+    watcher.exchange(lambda: batch_pub.publish(batch(request(101))), lambda: watcher.result_batches, 60,
+                     "the first answer to a batch", procs)
+    watcher.result_batches.clear()
+    batch_pub.publish(batch(request(11, task="juggling"), request(12)))
     watcher.spin_until(lambda: watcher.result_batches, 30, "a result batch", procs)
     (answer,) = watcher.result_batches
     assert [(r.rollout, r.status) for r in answer.results] == [
-        (7, RolloutResult.STATUS_REFUSED), (8, RolloutResult.STATUS_OK)]
+        (11, RolloutResult.STATUS_REFUSED), (12, RolloutResult.STATUS_OK)]
 
 
 @pytest.mark.parametrize(

@@ -1,7 +1,7 @@
 # Executor -> learner, periodically: announcement and heartbeat. An executor not heard from for
 # a few periods is considered dead and its roll-outs are reissued to another one.
 
-uint16 CONTRACT_VERSION=6
+uint16 CONTRACT_VERSION=7
 uint16 contract_version
 
 string executor_id       # unique, e.g. "arm_sim_<host>_<pid>"
@@ -17,7 +17,7 @@ uint8 state
 uint32 queued            # requests waiting at this executor
 uint32 rollouts_done     # roll-outs executed since start
 float64 heartbeat_period # seconds between two status messages
-builtin_interfaces/Time stamp
+builtin_interfaces/Time stamp    # strictly increasing: an older heartbeat played again counts for nothing
 
 # A serial executor (a robot: one roll-out at a time, in the order received, each taking seconds) says what
 # it is doing, so that a learner times each roll-out from its start there, not from its send: a batch
@@ -29,3 +29,6 @@ uint32 active_update
 int32 active_rollout
 bool awaiting_operator             # the running roll-out waits for the operator's go-ahead
 bool armed                         # false: roll-outs are refused until the operator arms the executor
+
+string key_id            # names the run key this executor holds (not secret): a mismatch is easy to tell
+string signature         # HMAC-SHA256 of this message with the run key (64 hex digits)

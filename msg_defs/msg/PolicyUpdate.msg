@@ -2,7 +2,7 @@
 #
 # Field order: every float64[] starts 4 bytes past an 8-byte boundary (msg_defs/README.md, "Byte layout").
 
-uint16 CONTRACT_VERSION=6
+uint16 CONTRACT_VERSION=7
 uint16 contract_version
 
 string run_id

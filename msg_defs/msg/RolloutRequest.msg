@@ -2,10 +2,12 @@
 #
 # Field order: every float64[] starts 4 bytes past an 8-byte boundary (msg_defs/README.md, "Byte layout").
 
-uint16 CONTRACT_VERSION=6
+uint16 CONTRACT_VERSION=7
 uint16 contract_version  # must equal CONTRACT_VERSION; an executor refuses any other
 
 string run_id            # identifies the training run; results of other runs are ignored
+string nonce             # random, fresh at every start of the learner: a result is signed over it, so no
+                         # result for an earlier start (or another learner) of the same run can answer
 uint32 update            # update (iteration) index this roll-out belongs to
 int32 rollout            # roll-out index within the update; -1 for the noiseless evaluation roll-out
 uint32 attempt           # 0 for the first issue, +1 for each reissue (timeout or failure)
@@ -32,3 +34,7 @@ uint32[] noise_start_steps    # S strictly increasing step indices, the first 0
 # every DOF, as the paper's most-active-basis noise does): per segment the index of that basis function;
 # every other basis gets 0. Empty = the full (segment, dof, basis) block.
 uint32[] noise_basis          # S basis indices, each < n_bases
+
+# HMAC-SHA256 of this request with the run key (64 hex digits; see msg_defs/README.md). A request sent
+# alone carries its own; in a RolloutRequestBatch it is empty and the batch's signature covers it.
+string signature

@@ -8,8 +8,10 @@
 #
 # Field order: every float64[] starts 4 bytes past an 8-byte boundary (msg_defs/README.md, "Byte layout").
 
-uint16 CONTRACT_VERSION=6
+uint16 CONTRACT_VERSION=7
 uint16 contract_version           # the requests' contract version (each request repeats it)
 float64[] theta                   # n_dofs * n_bases, row-major (dof, basis); empty: every request has its own
 pi2_msgs/DmpDefinition dmp        # n_dofs = 0: every request has its own
 pi2_msgs/RolloutRequest[] requests
+# HMAC-SHA256 with the run key of the whole batch, its requests included (64 hex digits)
+string signature

@@ -2,12 +2,13 @@
 #
 # Field order: every float64[] starts 4 bytes past an 8-byte boundary (msg_defs/README.md, "Byte layout").
 
-uint16 CONTRACT_VERSION=6
+uint16 CONTRACT_VERSION=7
 uint16 contract_version
 
 string run_id            # copied from the request
 string executor_id       # the executor that ran it
 string message           # why, when status is not OK
+string signature         # HMAC-SHA256 with the run key of this result and its request's nonce (64 hex)
 string[] measurement_names    # task measurements, e.g. via-point error, jump distance
 
 float64 terminal_cost    # phi_tN

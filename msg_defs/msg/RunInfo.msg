@@ -1,6 +1,6 @@
 # Learner -> recorder, once at start (transient local): what the run is, so that a bag is self-describing.
 
-uint16 CONTRACT_VERSION=6
+uint16 CONTRACT_VERSION=7
 uint16 contract_version
 
 string run_id

@@ -75,7 +75,8 @@ class RecordedRun:
 
         The learner's pool takes, for each roll-out of its run, the first OK result that passes the
         contract checks; results of other runs, duplicates and failed/refused ones are passed over. The
-        request is the recorded one with the same (update, rollout, attempt).
+        request is the recorded one with the same (update, rollout, attempt), sent to the executor that
+        answered. (The learner records only results it verified as signed with the run key.)
         """
         from pi2_ros.contract import ContractError, result_from_msg
 
@@ -91,7 +92,7 @@ class RecordedRun:
             if m.run_id != run_id or key in out or m.status != m.STATUS_OK:
                 continue
             request = sent.get((*key, int(m.attempt)))
-            if request is None:
+            if request is None or request.executor_id not in ("", m.executor_id):
                 continue
             if n_steps is None:
                 steps = request.dmp.duration / request.dmp.dt if request.dmp.dt > 0 else math.inf

@@ -1,5 +1,6 @@
 """A broken executor for tests: announces itself for the via-point task and answers every request meant
-for it with NaN state costs (status OK), which the learner must refuse and reissue elsewhere."""
+for it with NaN state costs (status OK), signed with the run key as a real executor's are: the learner must
+refuse them (the executor is genuine, its costs are not) and reissue the roll-outs elsewhere."""
 
 from __future__ import annotations
 
@@ -11,9 +12,10 @@ from rclpy.node import Node
 
 from pi2_msgs.msg import ExecutorStatus, RolloutRequest, RolloutResult
 from pi2_ros.contract import CONTRACT_VERSION
+from pi2_ros.heartbeat import Heartbeat
 from pi2_ros.node_main import run_node
 from pi2_ros.rollout_endpoint import RolloutEndpoint
-from pi2_ros.topics import STATUS, STATUS_QOS
+from pi2_ros.signing import load_key
 
 
 class NanExecutor(Node):
@@ -21,18 +23,18 @@ class NanExecutor(Node):
         super().__init__("nan_executor")
         self.executor_id = "nan_executor"
         self.answered = 0
-        self.status = self.create_publisher(ExecutorStatus, STATUS, STATUS_QOS)
-        RolloutEndpoint(self, self.on_request)  # single and batched requests, as every executor
-        self.create_timer(0.2, self.announce)
+        key = load_key()
+        RolloutEndpoint(self, self.on_request, self.executor_id, key)  # single and batched, as every executor
+        self.heartbeat = Heartbeat(self, self.status, 0.2, key)
 
-    def announce(self) -> None:
-        self.status.publish(ExecutorStatus(
-            contract_version=CONTRACT_VERSION, executor_id=self.executor_id, tasks=["viapoint"],
-            kind="simulation", pid=os.getpid(), heartbeat_period=0.2))
+    def status(self) -> ExecutorStatus:
+        return ExecutorStatus(contract_version=CONTRACT_VERSION, executor_id=self.executor_id,
+                              tasks=["viapoint"], kind="simulation", pid=os.getpid())
+
+    def close(self) -> None:
+        self.heartbeat.close()
 
     def on_request(self, m: RolloutRequest) -> RolloutResult | None:
-        if m.executor_id != self.executor_id:
-            return None
         n = round(m.dmp.duration / m.dmp.dt) + 1
         self.answered += 1
         print(f"answered {m.update}/{m.rollout} with NaN", flush=True)

@@ -49,6 +49,7 @@ from pi2_ros.executors.hardware.safety import Safety
 from pi2_ros.node_main import run_node
 from pi2_ros.parameters import Param, ParameterError, declare_all
 from pi2_ros.rollout_endpoint import RolloutEndpoint
+from pi2_ros.signing import KEY_FILE_PARAM, KeyFileError, load_key
 from pi2_ros.tasks import make_task
 from pi2_ros.topics import STATUS, STATUS_QOS
 
@@ -57,6 +58,7 @@ __all__ = ["PARAMS", "HardwareExecutorNode", "main"]
 PARAMS = [
     Param("executor_id", "", "unique id of this executor; empty: <node name>_<host>_<pid>"),
     Param("heartbeat_period", 0.5, "seconds between two ExecutorStatus messages", low=0.01, high=60.0),
+    KEY_FILE_PARAM,
     Param("task", "viapoint", "the task this executor runs (it must score measured joint states)"),
     Param("task_params", '{"n_dofs": 2}', "the task's parameters (JSON object): requests for other "
           "parameters are refused before anything is built for them"),
@@ -132,6 +134,10 @@ class HardwareExecutorNode(Node):
         self.task_name, self.task_params, self.task = self._task(p["task"], p["task_params"])
         self.executor_id = p["executor_id"] or f"{node_name}_{socket.gethostname()}_{os.getpid()}"
         self.heartbeat_period = p["heartbeat_period"]
+        try:
+            self._key = load_key(p["key_file"])
+        except KeyFileError as exc:
+            raise ParameterError(f"parameter 'key_file': {exc}") from exc
         self.safety = Safety(armed=bool(p["armed_on_start"]))
         self.states = JointStateBuffer(self.joints, p["joint_states_topic"])
         self._jobs: queue.Queue[Job] = queue.Queue()
@@ -145,9 +151,10 @@ class HardwareExecutorNode(Node):
         self._stopping = False
 
         self._status = self.create_publisher(ExecutorStatus, STATUS, STATUS_QOS)
+        self._announcing = threading.Lock()
         self._command = self.create_publisher(JointTrajectory, p["trajectory_topic"], COMMAND_QOS)
         # Requests arrive single or batched; each result goes out alone when its movement is done.
-        self._results = RolloutEndpoint(self, self._on_request)
+        self._results = RolloutEndpoint(self, self._on_request, self.executor_id, self._key)
         self.create_subscription(JointState, p["joint_states_topic"], self._on_joint_state, JOINT_STATE_QOS)
         self.create_subscription(Empty, "~/abort", lambda _m: self.abort("abort on ~/abort"), OPERATOR_QOS)
         if p["abort_topic"]:
@@ -238,14 +245,17 @@ class HardwareExecutorNode(Node):
             kind="hardware", host=socket.gethostname(), pid=os.getpid(),
             state=ExecutorStatus.STATE_BUSY if self._busy else ExecutorStatus.STATE_IDLE,
             queued=self._jobs.qsize(), rollouts_done=self._done, heartbeat_period=self.heartbeat_period,
-            stamp=self.get_clock().now().to_msg(), serial=True, expected_rollout_duration=self._duration,
+            serial=True, expected_rollout_duration=self._duration,
             awaiting_operator=self.safety.waiting_for_confirmation, armed=self.safety.armed,
+            key_id=self._key.key_id,
         )
         if active is not None:
             m.active_run_id = active.request.run_id
             m.active_update, m.active_rollout = int(active.request.update), int(active.request.index)
         try:
-            self._status.publish(m)
+            with self._announcing:  # timer and worker: stamps leave in order (the learner drops an older one)
+                m.stamp = self.get_clock().now().to_msg()
+                self._status.publish(self._key.sign(m))
         except Exception as exc:  # the context is shut down (Ctrl-C): nobody to tell
             self.get_logger().error(f"could not publish the executor status: {exc!r}")
 
