@@ -39,7 +39,7 @@ def _data_files() -> list[tuple[str, list[str]]]:
     for package in NODES:
         files.append((f"share/{package}", [f"{package}/package.xml"]))
         files.append((f"lib/{package}", [f"tools/ros2_run/{package}/{exe}" for exe in NODES[package]]))
-        for sub in ("launch", "config"):
+        for sub in ("launch", "config", "security"):
             found = sorted(str(p) for p in Path(package, sub).glob("*") if p.is_file())
             if found:
                 files.append((f"share/{package}/{sub}", found))
@@ -52,7 +52,7 @@ setup(
     description="PI2 learning of DMP policies on ROS 2 Jazzy: learner and executor nodes, MCAP recording",
     python_requires=">=3.11,<3.12",
     packages=find_packages(include=["pi2_ros", "pi2_ros.*", "pi2_sim", "pi2_sim.*"]),
-    package_data={"pi2_ros": ["package.xml", "config/*", "launch/*"],
+    package_data={"pi2_ros": ["package.xml", "config/*", "launch/*", "security/*"],
                   "pi2_sim": ["package.xml", "recommended.yaml"]},
     data_files=_data_files(),
     install_requires=["numpy", "pyyaml", "matplotlib", "pybullet", "rosbags", "mcap", "cma"],

@@ -270,8 +270,8 @@ class RosExecutorPool:
             return
         self.excluded.add(executor_id)
         self.node.get_logger().warning(
-            f"executor {executor_id} announces itself but left a roll-out unanswered ({reason}): excluded, it "
-            "gets no roll-outs while other executors are available, until it answers")
+            f"executor {executor_id} announces itself but left a roll-out unanswered ({reason}): excluded, "
+            "it gets no roll-outs while other executors are available, until it answers")
 
     def _readmit(self, executor_id: str) -> None:
         if executor_id in self.excluded:

@@ -1,8 +1,9 @@
 """The one ``main()`` every node of this project shares: --help, rclpy init, spin, clean shutdown.
 
-Ctrl-C (SIGINT) and SIGTERM reach rclpy as ``KeyboardInterrupt`` / ``ExternalShutdownException``; both end
-the node cleanly with exit code 0. A :class:`~pi2_ros.parameters.ParameterError` at start-up ends it with a
-message naming the parameter and exit code 2.
+A node started by a process that it must end with (``pi2 train``: :mod:`pi2_ros.processes`) watches that
+process. Ctrl-C (SIGINT) and SIGTERM reach rclpy as ``KeyboardInterrupt`` / ``ExternalShutdownException``;
+both end the node cleanly with exit code 0. A :class:`~pi2_ros.parameters.ParameterError` at start-up ends it
+with a message naming the parameter and exit code 2.
 """
 
 from __future__ import annotations
@@ -35,19 +36,31 @@ def run_node(
         return 0
     import rclpy
     from rclpy.executors import ExternalShutdownException
+    from rclpy.impl.implementation_singleton import rclpy_implementation
 
+    from pi2_ros.processes import watch_parent
+
+    rcl_error = rclpy_implementation.RCLError
     try:
         rclpy.init(args=argv)
     except RuntimeError as exc:  # rcl refuses the command line (rclpy's RCLError is a RuntimeError)
+        if "SECURITY" in str(exc):  # security enabled without this enclave's files: one line, no traceback
+            print(f"{executable}: cannot start: {exc}", file=sys.stderr)
+            return 1
         hint = ""
         if "parameter override" in str(exc):
             hint = (" (a JSON value such as task_params must reach ROS as one quoted text: "
                     "-p \"task_params:='{\\\"n_dofs\\\": 2}'\")")
         print(f"{executable}: cannot parse the ROS arguments: {exc}{hint}", file=sys.stderr)
         return 2
+    watch_parent()  # started by pi2 train (or a test): end with it, however it ends
     node = None
     try:
-        node = make_node()
+        try:
+            node = make_node()
+        except rcl_error as exc:
+            print(f"{executable}: cannot start: {exc}", file=sys.stderr)
+            return 1
         if hasattr(node, "run"):
             return int(node.run() or 0)
         rclpy.spin(node)

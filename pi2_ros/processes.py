@@ -3,19 +3,64 @@
 Used by ``pi2 train`` (the project's launcher, since ``ros2 launch`` is not installable from PyPI) and by
 the tests. A process is stopped the way a terminal's Ctrl-C stops a ROS node: SIGINT to its group (rclpy
 turns it into a clean shutdown), then SIGTERM, then SIGKILL if it still does not exit.
+
+A child also ends with its parent, however the parent ends (SIGKILL included, which leaves no chance to
+stop anything): the kernel sends it SIGTERM when the parent dies (Linux ``PR_SET_PDEATHSIG``, set between
+fork and exec, kept across the exec of the ``ros2 run`` wrapper and the Python bootstrap), and a node
+started with :data:`PARENT_ENV` set also watches its parent itself (:func:`watch_parent`), for a parent
+that died before the signal was armed.
 """
 
 from __future__ import annotations
 
+import ctypes
 import os
 import signal
 import subprocess
 import sys
+import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
-__all__ = ["NodeProcess", "ros2_run_path"]
+__all__ = ["PARENT_ENV", "NodeProcess", "ros2_run_path", "watch_parent"]
+
+#: Environment variable holding the pid of the process that started a node and that the node ends with.
+PARENT_ENV = "PI2_PARENT_PID"
+_PR_SET_PDEATHSIG = 1
+# Resolved before any fork: the child between fork and exec only calls it (no dlopen, no lock there).
+try:
+    _prctl = ctypes.CDLL(None, use_errno=True).prctl
+except (AttributeError, OSError):  # not Linux: the node's own watch remains
+    _prctl = None
+
+
+def _end_with(parent: int) -> Callable[[], None]:
+    """The child's last step before exec: SIGTERM when ``parent`` dies; exit at once if it has already."""
+    def arm() -> None:
+        if _prctl is not None:
+            _prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+        if os.getppid() != parent:
+            os._exit(1)
+    return arm
+
+
+def watch_parent(period: float = 0.5) -> None:
+    """If :data:`PARENT_ENV` names a pid, end this process (SIGTERM to itself: the node stops cleanly) once
+    that process is no longer its parent. Checked every ``period`` s from a daemon thread."""
+    try:
+        parent = int(os.environ.get(PARENT_ENV, "0"))
+    except ValueError:
+        return
+    if parent <= 0:
+        return
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(period)
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    threading.Thread(target=watch, name="watch_parent", daemon=True).start()
 
 
 class NodeProcess:
@@ -28,6 +73,7 @@ class NodeProcess:
         env: environment additions.
         stdin: give the process a pipe as its standard input (:meth:`type_line` writes to it), as a
             terminal gives a node its operator's keystrokes; else it reads nothing (/dev/null).
+        end_with_parent: the child gets SIGTERM when this process dies, and watches it (module docstring).
     """
 
     def __init__(
@@ -37,11 +83,15 @@ class NodeProcess:
         log_path: Path | None = None,
         env: Mapping[str, str] | None = None,
         stdin: bool = False,
+        end_with_parent: bool = True,
     ) -> None:
         self.name = name
         self.argv = list(argv)
         self.log_path = log_path
         full_env = dict(os.environ)
+        full_env.pop(PARENT_ENV, None)
+        if end_with_parent:
+            full_env[PARENT_ENV] = str(os.getpid())
         full_env.update(env or {})
         self._log = open(log_path, "ab") if log_path is not None else None
         self.popen = subprocess.Popen(
@@ -51,6 +101,7 @@ class NodeProcess:
             stdin=subprocess.PIPE if stdin else subprocess.DEVNULL,
             env=full_env,
             start_new_session=True,
+            preexec_fn=_end_with(os.getpid()) if end_with_parent else None,
         )
 
     @property

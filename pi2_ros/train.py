@@ -4,9 +4,11 @@ Starts N executor processes (``pi2_ros executor`` with the run's task) and one l
 same ``ros2 run`` entry points a user would start by hand (resolved on the ament prefix), hands the learner
 only the parameters the user gave (a params file, then the options: the learner resolves the rest itself,
 as under ``ros2 run``), passes its progress through, and stops every process it started, by its own
-process group, when the learner ends or on Ctrl-C. Exits with the
-learner's exit code (non-zero if training failed). ``pi2_ros/launch/train.launch.py`` starts the same for
-users with a full ROS 2 install.
+process group, when the learner ends or on Ctrl-C; if ``pi2 train`` itself is killed (SIGKILL included),
+its processes end with it (:mod:`pi2_ros.processes`). Every run gets a fresh run key (a 0600 file in the log
+folder) that the learner and the executors sign with (docs/security.md). Exits with the learner's exit code
+(non-zero if training failed). ``pi2_ros/launch/train.launch.py`` starts the same for users with a full
+ROS 2 install.
 """
 
 from __future__ import annotations
@@ -44,6 +46,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="continue the run recorded in BAG (its task and configuration; the other "
                              "options set only executors and logs); records to --bag (default: BAG-resumed)")
     parser.add_argument("--log-dir", type=Path, help="where the executors' logs go (default: a temp dir)")
+    parser.add_argument("--key-file", type=Path, metavar="FILE",
+                        help="run key the learner and the executors sign with (docs/security.md); default: a "
+                             "fresh one for this run in the log folder, or, with --executors 0, this host's "
+                             "default key ($ROS_HOME/pi2/run.key), which executors started by hand use")
+    parser.add_argument("--enclave", metavar="PATH",
+                        help="SROS2 enclave prefix, e.g. /pi2: the learner runs in PATH/learner, the "
+                             "executors in PATH/executor (docs/security.md)")
     hosts = parser.add_argument_group("executors on other hosts (docs/multi-host.md)")
     hosts.add_argument("--min-executors", type=int, metavar="N",
                        help="executors to wait for before training, counting those started on other hosts "
@@ -111,6 +120,33 @@ def resolved_config(params: dict[str, Any]) -> Any:
         raise SystemExit(f"pi2 train: {exc}") from exc
 
 
+def run_key_file(args: argparse.Namespace, log_dir: Path) -> Path:
+    """The run key file (``--key-file``; else a fresh key in ``log_dir``, or with ``--executors 0`` the
+    host's default key, the one nodes started by hand on this host use)."""
+    from pi2_ros.signing import KeyFileError, create_key_file, default_key_path, load_key
+
+    path = args.key_file
+    if path is None and args.executors == 0:
+        path = default_key_path()
+    if path is None:
+        path = log_dir / "run.key"
+        path.unlink(missing_ok=True)  # a log folder used again: a new run, a new key
+        create_key_file(path)
+    try:
+        load_key("" if path == default_key_path() else path)  # created if it is the default and missing
+    except KeyFileError as exc:
+        raise SystemExit(f"pi2 train: --key-file: {exc}") from exc
+    return path
+
+
+def enclave_args(prefix: str | None, role: str) -> list[str]:
+    """``--enclave PREFIX/ROLE`` for a node's --ros-args (none without a prefix); the roles are the enclaves
+    of the shipped SROS2 policy (pi2_ros/security/policy.xml)."""
+    if not prefix:
+        return []
+    return ["--enclave", f"{prefix.rstrip('/')}/{role}"]
+
+
 def run(args: argparse.Namespace) -> int:
     from pi2_ros.processes import NodeProcess, ros2_run_path
 
@@ -141,6 +177,8 @@ def run(args: argparse.Namespace) -> int:
             check_bag_path(args.bag)
         except ParameterError as exc:
             raise SystemExit(f"pi2 train: --bag: {exc}") from exc
+    if args.enclave is not None and not args.enclave.startswith("/"):
+        raise SystemExit(f"pi2 train: --enclave must be an absolute path such as /pi2, got {args.enclave!r}")
     params = learner_parameters(args)
     if args.resume is not None:
         params["resume_from"] = str(args.resume)
@@ -150,6 +188,8 @@ def run(args: argparse.Namespace) -> int:
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     log_dir = args.log_dir or Path(tempfile.mkdtemp(prefix="pi2-train-"))
     log_dir.mkdir(parents=True, exist_ok=True)
+    key_file = run_key_file(args, log_dir)
+    params["key_file"] = str(key_file)
     params_file = log_dir / "learner_params.yaml"
     params_file.write_text(yaml.safe_dump({"pi2_learner": {"ros__parameters": params}}, sort_keys=False))
     started: list[NodeProcess] = []
@@ -166,11 +206,13 @@ def run(args: argparse.Namespace) -> int:
         for i in range(args.executors):
             executor_id = f"executor_{i}_{os.getpid()}"
             argv = [str(ros2_run_path("pi2_ros", "executor")), "--ros-args", "-p", f"task:={args.task}",
-                    "-p", f"executor_id:={executor_id}"]
+                    "-p", f"executor_id:={executor_id}", "-p", f"key_file:={key_file}",
+                    *enclave_args(args.enclave, "executor")]
             started.append(NodeProcess(f"executor_{i}", argv, log_path=log_dir / f"executor_{i}.log"))
-        print(f"pi2 train: {args.executors} x pi2_ros/executor for task {args.task}, logs in {log_dir}",
-              flush=True)
-        argv = [str(ros2_run_path("pi2_ros", "learner")), "--ros-args", "--params-file", str(params_file)]
+        print(f"pi2 train: {args.executors} x pi2_ros/executor for task {args.task}, logs in {log_dir}; run "
+              f"key {key_file} (an executor started by hand joins with -p key_file:={key_file})", flush=True)
+        argv = [str(ros2_run_path("pi2_ros", "learner")), "--ros-args", "--params-file", str(params_file),
+                *enclave_args(args.enclave, "learner")]
         learner = NodeProcess("learner", argv)
         started.append(learner)
         warned = False
