@@ -298,10 +298,10 @@ def test_a_request_for_10_to_the_12_dofs_from_a_key_holder_is_refused_too(tmp_pa
         answers = {r.executor_id: r for r in watcher.results if r.rollout == 0}
         for eid, r in answers.items():
             assert r.status == msg.RolloutResult.STATUS_REFUSED, (eid, r.message)
-        # arm and robot: the task's own allocation fails (MemoryError), answered as a refusal; the dog's task
-        # has no such parameter
+        # the arm: the task's own allocation fails (MemoryError), answered as a refusal; the robot serves one
+        # task and builds nothing for other parameters; the dog's task has no such parameter
         assert "Unable to allocate" in answers["arm_big"].message, answers["arm_big"].message
-        assert "Unable to allocate" in answers["hw_big"].message, answers["hw_big"].message
+        assert "not {\"n_dofs\": 1000000000000}" in answers["hw_big"].message, answers["hw_big"].message
         assert "bad parameters" in answers["dog_big"].message, answers["dog_big"].message
         # ... and the arm executor still serves a valid request
         pub.publish(request("arm_big", 1, {"n_dofs": 2}))
