@@ -273,7 +273,7 @@ def test_a_request_for_10_to_the_12_dofs_from_a_key_holder_is_refused_too(tmp_pa
     # Every executor kind refuses it with the reason (nothing of that size is allocated) and keeps serving.
     from pi2_ros.contract import RequestContext, request_to_msg
     from pi2_ros.core.task import RolloutRequest as CoreRequest
-    from pi2_sim.tasks import make_task
+    from pi2_ros.tasks import make_task
 
     key = load_key()
     kinds = {"arm_big": ("arm_sim", "viapoint"), "dog_big": ("dog_sim", "dog"),

@@ -173,6 +173,6 @@ def test_pi2_train_passes_the_enclave_on(tmp_path):
     train = NodeProcess("train", argv, log_path=tmp_path / "train.log", env={**env, "PYTHONUNBUFFERED": "1"})
     assert train.wait(120) != 0
     assert "/pi2/learner" in train.output(), train.output()
-    executor_log = (logs / "arm_sim_0.log").read_text()
+    executor_log = (logs / "executor_0.log").read_text()
     assert "/pi2/executor" in executor_log, executor_log
     assert not os.environ.get("ROS_SECURITY_ENABLE")

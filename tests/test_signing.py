@@ -12,7 +12,7 @@ from pi2_msgs.msg import ExecutorStatus, RolloutRequestBatch, RolloutResult
 from pi2_ros.contract import RequestContext, request_batch, request_to_msg
 from pi2_ros.core.task import RolloutRequest
 from pi2_ros.signing import KeyFileError, RunKey, create_key_file, default_key_path, load_key
-from pi2_sim.tasks import make_task
+from pi2_ros.tasks import make_task
 
 
 def _result() -> RolloutResult:

@@ -17,7 +17,7 @@ from pi2_ros.heartbeat import Heartbeat
 from pi2_ros.node_main import run_node
 from pi2_ros.rollout_endpoint import RolloutEndpoint
 from pi2_ros.signing import load_key
-from pi2_sim.tasks import TaskCache
+from pi2_ros.tasks import TaskCache
 
 
 class SlowExecutor(Node):
