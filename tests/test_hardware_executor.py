@@ -318,7 +318,8 @@ def test_rollouts_end_to_end_with_return_to_start_limits_and_malformed(tmp_path,
         huge.dmp.n_dofs = 10**9
         operator.send(huge)
         r = operator.result(7)
-        assert r.status == REFUSED and "1000000000 DOFs" in r.message, r.message
+        # refused by the contract's bounds before the executor sees it (docs/security.md)
+        assert r.status == REFUSED and "n_dofs = 1000000000 is beyond the bound" in r.message, r.message
         operator.spin_for(0.3)
         assert len(operator.trajectories) == n_sent and _received(robot) == n_sent, "a refused roll-out moved"
 
