@@ -47,13 +47,22 @@ def _end_with(parent: int) -> Callable[[], None]:
 
 def watch_parent(period: float = 0.5) -> None:
     """If :data:`PARENT_ENV` names a pid, end this process (SIGTERM to itself: the node stops cleanly) once
-    that process is no longer its parent. Checked every ``period`` s from a daemon thread."""
+    its parent is gone: at once if that process no longer exists, else when this process's parent changes
+    (checked every ``period`` s from a daemon thread). The parent watched is the one this process has now:
+    the starter itself, or a wrapper between them (a shell, another interpreter) that ends with it."""
     try:
-        parent = int(os.environ.get(PARENT_ENV, "0"))
+        starter = int(os.environ.get(PARENT_ENV, "0"))
     except ValueError:
         return
-    if parent <= 0:
+    if starter <= 0:
         return
+    parent = os.getppid()
+    try:
+        os.kill(starter, 0)
+    except ProcessLookupError:  # the starter died before this process could watch it
+        parent = -1
+    except PermissionError:
+        pass
 
     def watch() -> None:
         while os.getppid() == parent:
