@@ -16,8 +16,7 @@ from collections.abc import Sequence
 COMMANDS: list[tuple[tuple[str, ...], str, str]] = [
     (("train",), "pi2_ros.train", "train a task: start the learner and executor nodes, stop them at the end"),
     (("bench", "viapoint"), "pi2_ros.bench.viapoint", "via-point arm benchmark (the paper's table)"),
-    (("bench", "sweep"), "pi2_ros.bench.sweep", "sweep one updater setting on the via-point benchmark"),
-    (("bench", "speedup"), "pi2_ros.bench.speedup", "PI2's speed-up over the gradient methods (two JSONs)"),
+    (("bench", "tune"), "pi2_ros.bench.tune", "tune every updater alike on the tuning seeds (settings file)"),
     (("bench", "dog"), "pi2_ros.bench.dog", "robot-dog gap-jump benchmark (the paper's Fig. 2)"),
     (
         ("bench", "transport"),

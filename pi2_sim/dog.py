@@ -144,6 +144,12 @@ class DogTask(Task):
         phi = terminal_cost(nose_x, self.goal_x)
         # landed on its feet: not on its side or back, not standing on its nose or tail
         upright = abs(st.rpy[-1, 0]) < UPRIGHT_LIMIT and abs(st.rpy[-1, 1]) < UPRIGHT_LIMIT
+        land = st.landing
+        # across: the whole body ends beyond the gap, and the landing was clean throughout: upright at every
+        # step (no somersault, no landing on the side), feet first on the far platform, the trunk never
+        # touching anything, nothing in the gap
+        clean = land is not None and (land.upright_throughout and land.feet_first and not land.trunk_contact
+                                      and not land.floor_contact)
         meas = {
             "nose_x": nose_x,
             "min_x": st.min_x,
@@ -151,13 +157,24 @@ class DogTask(Task):
             "front_x": float(st.final_feet[:2, 0].min()),
             "beyond": float(st.min_x > FAR_EDGE_X),
             "upright": float(upright),
-            "across": float(st.min_x > FAR_EDGE_X and upright),
+            "across": float(st.min_x > FAR_EDGE_X and upright and clean),
             "max_abs_roll": float(np.abs(st.rpy[:, 0]).max()),
             "max_abs_yaw": float(np.abs(st.rpy[:, 2]).max()),
             "roll_yaw_cost": float(angles.sum() + hold.sum()),
             "acc_cost": float(accs.sum()),
             "terminal_cost": phi,
         }
+        if land is not None:
+            meas.update({
+                "touchdown_x": land.touchdown_x,
+                "touchdown_nose_x": land.touchdown_nose_x,
+                "touchdown_t": (land.touchdown_step + 1) * DT if land.touchdown_step >= 0 else -1.0,
+                "feet_first": float(land.feet_first),
+                "hind_touchdown_x": land.hind_touchdown_x,
+                "min_up_z": land.min_up_z,
+                "trunk_contact": float(land.trunk_contact),
+                "floor_contact": float(land.floor_contact),
+            })
         return CostTerms(state_costs=q, terminal_cost=phi, measurements=meas)
 
     def trajectory(self, states: DogRollout) -> np.ndarray:

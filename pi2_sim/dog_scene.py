@@ -71,6 +71,9 @@ ANGLE_WEIGHT = 100.0
 TERMINAL_WEIGHT = 50000.0
 # "the whole body beyond the gap" also asks that the dog ends on its feet: final |roll|, |pitch| below this
 UPRIGHT_LIMIT = 0.5
+# ... and that it stays upright through the whole roll-out: the trunk's up axis never tilts more than this
+# from the vertical (a somersault or a landing on the side or back passes through larger tilts)
+MAX_TILT_RAD = math.radians(60.0)
 
 
 def _check_plan(q_des: np.ndarray) -> np.ndarray:
@@ -95,6 +98,44 @@ class DogStates:
     min_x: float  # final rearmost x of any link (the whole body is beyond the gap if > FAR_EDGE_X)
     min_z: float  # lowest z of any link during the roll-out (a fall into the gap goes below 0)
     final_feet: np.ndarray  # (4, 3) final toe positions, FR FL RR RL
+    landing: Landing | None = None  # the landing, judged over the whole roll-out (None: not recorded)
+
+
+@dataclass
+class Landing:
+    """How a roll-out landed, from the contacts of every control step.
+
+    Attributes:
+        touchdown_step: first control step with a contact on the far platform (-1: never).
+        touchdown_x: x of the furthest contact point of that step [m] (where the dog lands; -1 if never:
+            every point of the far platform has x > 0).
+        touchdown_nose_x: the nose's x at that step [m] (-1 if never).
+        touchdown_links: names of the links touching the far platform at that step.
+        hind_touchdown_x: x of the first rear-foot contact on the far platform [m] (-1 if never).
+        min_up_z: lowest world z component of the trunk's up axis over the roll-out (1 = level, < 0 upside
+            down).
+        trunk_contact: the trunk touched anything at some step.
+        floor_contact: some link touched the floor of the gap.
+    """
+
+    touchdown_step: int
+    touchdown_x: float
+    touchdown_nose_x: float
+    touchdown_links: tuple[str, ...]
+    hind_touchdown_x: float
+    min_up_z: float
+    trunk_contact: bool
+    floor_contact: bool
+
+    @property
+    def feet_first(self) -> bool:
+        """The first touchdown beyond the gap is by feet (toe links) only."""
+        return bool(self.touchdown_links) and all(n.endswith("_toe") for n in self.touchdown_links)
+
+    @property
+    def upright_throughout(self) -> bool:
+        """The trunk never tilted more than MAX_TILT_RAD from upright."""
+        return self.min_up_z > math.cos(MAX_TILT_RAD)
 
 
 class DogSim:
@@ -125,6 +166,11 @@ class DogSim:
         }
         self.joints = [names[n] for n in JOINT_NAMES]
         self.toes = [names[f"{leg}_toe_fixed"] for leg in LEGS]
+        self.link_names = {
+            j: p.getJointInfo(self.robot, j, physicsClientId=c)[12].decode()
+            for j in range(p.getNumJoints(self.robot, physicsClientId=c))
+        }
+        self.link_names[-1] = "trunk"
         self.links = list(range(-1, p.getNumJoints(self.robot, physicsClientId=c)))
         for j in self.joints:  # disable the default velocity motors
             p.setJointMotorControl2(self.robot, j, p.VELOCITY_CONTROL, force=0, physicsClientId=c)
@@ -176,6 +222,11 @@ class DogSim:
         rpy = np.empty((n, 3))
         nose = np.empty((n, 3))
         min_z = math.inf
+        touchdown: tuple[int, float, float, tuple[str, ...]] | None = None
+        hind_x = -1.0
+        min_up_z = math.inf
+        trunk_contact = floor_contact = False
+        hind_toes = {self.toes[2], self.toes[3]}
         for i in range(n):
             self._command(q_des[i])
             p.stepSimulation(physicsClientId=c)
@@ -183,6 +234,19 @@ class DogSim:
             base[i] = pos
             rpy[i] = p.getEulerFromQuaternion(orn)
             m = p.getMatrixFromQuaternion(orn)
+            min_up_z = min(min_up_z, m[8])
+            far = p.getContactPoints(bodyA=r, bodyB=self.far, physicsClientId=c)
+            if far and touchdown is None:
+                links = tuple(sorted({self.link_names[ct[3]] for ct in far}))
+                nose_x = pos[0] + m[0] * NOSE_LOCAL[0] + m[1] * NOSE_LOCAL[1] + m[2] * NOSE_LOCAL[2]
+                touchdown = (i, max(ct[6][0] for ct in far), nose_x, links)
+            if far and hind_x < 0:
+                hind = [ct[6][0] for ct in far if ct[3] in hind_toes]
+                hind_x = max(hind) if hind else -1.0
+            if not trunk_contact and p.getContactPoints(bodyA=r, linkIndexA=-1, physicsClientId=c):
+                trunk_contact = True
+            if not floor_contact and p.getContactPoints(bodyA=r, bodyB=self.plane, physicsClientId=c):
+                floor_contact = True
             nose[i, 0] = pos[0] + m[0] * NOSE_LOCAL[0] + m[1] * NOSE_LOCAL[1] + m[2] * NOSE_LOCAL[2]
             nose[i, 1] = pos[1] + m[3] * NOSE_LOCAL[0] + m[4] * NOSE_LOCAL[1] + m[5] * NOSE_LOCAL[2]
             nose[i, 2] = pos[2] + m[6] * NOSE_LOCAL[0] + m[7] * NOSE_LOCAL[1] + m[8] * NOSE_LOCAL[2]
@@ -195,6 +259,9 @@ class DogSim:
                 frame_callback(i, self)
         min_x = min(p.getAABB(r, link, physicsClientId=c)[0][0] for link in self.links)
         feet = np.array([p.getLinkState(r, link, physicsClientId=c)[0] for link in self.toes])
+        step, x, nose_x, links = touchdown if touchdown is not None else (-1, -1.0, -1.0, ())
+        landing = Landing(step, float(x), float(nose_x), links, float(hind_x), float(min_up_z), trunk_contact,
+                          floor_contact)
         return DogStates(
             t=(np.arange(n) + 1) * DT,
             q=q,
@@ -205,6 +272,7 @@ class DogSim:
             min_x=float(min_x),
             min_z=float(min_z),
             final_feet=feet,
+            landing=landing,
         )
 
     def close(self) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 
 import numpy as np
 import pytest
@@ -160,6 +161,7 @@ def test_task_cost_on_a_hand_made_rollout(task):
         min_x=D.FAR_EDGE_X + 0.05,
         min_z=0.0,
         final_feet=feet,
+        landing=D.Landing(100, 0.9, 1.0, ("FL_toe", "FR_toe"), 0.7, 0.95, False, False),
     )
     ydd = np.zeros((n, 12))
     ydd[5, 3] = 2000.0
@@ -172,6 +174,14 @@ def test_task_cost_on_a_hand_made_rollout(task):
     assert terms.terminal_cost == pytest.approx(50000 * 0.01)
     assert terms.measurements["across"] == 1.0
     assert terms.measurements["nose_x"] == pytest.approx(D.GOAL_X - 0.1)
+    assert terms.measurements["touchdown_x"] == 0.9 and terms.measurements["feet_first"] == 1.0
+    # across is judged over the whole landing: a knee first, a tilt past 60 degrees, the trunk touching
+    # or anything in the gap makes the same final state not count
+    for bad in (dict(touchdown_links=("FL_lower", "FR_toe")), dict(min_up_z=0.3), dict(trunk_contact=True),
+                dict(floor_contact=True)):
+        st.landing = dataclasses.replace(D.Landing(100, 0.9, 1.0, ("FL_toe", "FR_toe"), 0.7, 0.95, False,
+                                                   False), **bad)
+        assert task.cost(D.DogRollout(y=np.zeros((n, 12)), ydd=ydd, sim=st)).measurements["across"] == 0.0
 
 
 def test_control_cost_weights_are_a2_per_dof(task):
@@ -227,34 +237,27 @@ def test_one_update_with_the_core_learner_and_reuse(task):
     assert trials_to_fraction(np.array([10.0, 12.0]), np.array([0, 10]), 10.0) is None
 
 
-def test_bench_run_writes_the_summary_json(tmp_path):
+def test_bench_runs_the_tuned_settings_and_reports_the_landing(tmp_path):
     import json
 
     from pi2_ros.bench import dog as bench
+    from pi2_ros.bench import protocol
 
+    tuned = tmp_path / "tuned.json"
+    tuned.write_text(json.dumps({"dog": {"results": {"pi2": {"chosen": protocol.grid("dog", "pi2", 0)[0]}}}}))
     parser = argparse.ArgumentParser()
     bench.add_arguments(parser)
     out = tmp_path / "dog.json"
-    argv = ["--runs", "1", "--trials", "10", "--workers", "1", "--json", str(out), "--quiet"]
-    args = parser.parse_args(argv)
-    assert bench.run(args) == 0
-    data = json.loads(out.read_text())
-    for key in (
-        "runs",
-        "initial_cost_mean",
-        "final_cost_mean",
-        "final_cost_std",
-        "jump_gain_m_mean",
-        "jump_gain_m_std",
-        "across_runs",
-        "curves",
-        "most_improvement_within_30_trials",
-        "realtime",
-    ):
-        assert key in data
-    assert data["runs"] == 1 and len(data["curves"]) == 1 and len(data["curves"][0]) == 2
-    assert data["realtime"]["realtime_factor"] > 0
-    assert data["per_run"][0]["trials_to_80pct_of_best"] in (None, 10)
+    argv = ["--algo", "pi2", "--seeds", "2", "--trials", "10", "--workers", "1", "--tuned", str(tuned),
+            "--json", str(out), "--quiet"]
+    assert bench.run(parser.parse_args(argv)) == 0
+    (e,) = json.loads(out.read_text())["mirror"]["entries"]
+    assert e["seeds"] == [0, 1] and len(e["curves"]) == 2 and len(e["curves"][0]) == 2  # 1 update of 10
+    demo = e["demonstration_landing"]
+    assert demo["feet_first"] and not demo["across"] and demo["gain_m"] == 0.0  # the straddle of docs/dog.md
+    assert D.FAR_EDGE_X < demo["touchdown_x"] < 0.7 and demo["hind_touchdown_x"] is None
+    assert e["final"]["low_95"] <= e["final"]["mean"] <= e["final"]["high_95"]
+    assert bench.run(parser.parse_args([*argv, "--first-seed", "100"])) == 2  # a tuning seed: refused
 
 
 def test_landing_is_robust_to_small_node_changes(task):

@@ -3,7 +3,6 @@ PI2-CMA / PI^BB keep their covariance symmetric positive definite; the benchmark
 
 from __future__ import annotations
 
-import argparse
 import json
 
 import numpy as np
@@ -193,78 +192,11 @@ def test_every_updater_runs_on_a_dog_sized_problem(algo):
     assert learner.theta.shape == (12, 50)
 
 
-def _bench_args(**kw) -> argparse.Namespace:
-    from pi2_ros.bench import viapoint
-
-    parser = argparse.ArgumentParser()
-    viapoint.add_arguments(parser)
-    args = parser.parse_args([])
-    for k, v in kw.items():
-        setattr(args, k, v)
-    return args
-
-
-def test_bench_gives_every_updater_the_same_budget_and_no_reuse_where_not_accepted():
-    from pi2_ros.bench.viapoint import make_jobs
-
-    jobs = make_jobs(_bench_args(dofs=[2], seeds=1), ALL)
-    by_algo = {j["algo"]: j["config"]["learner"] for j in jobs}
-    assert by_algo["pi2"]["n_reuse"] == 5 and by_algo["pi2"]["n_updates"] == 100
-    for algo in ("reinforce", "gpomdp", "enac", "cmaes"):
-        assert by_algo[algo]["n_reuse"] == 0 and by_algo[algo]["n_updates"] == 51  # 510 >= 505 roll-outs
-    assert {j["algo"]: j["config"]["algorithm_params"].get("sigma") for j in jobs}["cmaes"] > 0
-
-
-def test_pi2_explores_with_its_tuned_noise_and_the_others_with_the_task_scale():
-    from pi2_ros.bench.viapoint import make_jobs
-
-    jobs = make_jobs(_bench_args(dofs=[2, 50], seeds=1), ["pi2", "gpomdp"])
-    noise = {(j["algo"], j["dofs"]): j["config"]["exploration"] for j in jobs}
-    assert noise["pi2", 2]["sigma"] == [10.0, 30.0] and noise["pi2", 2]["floor"] == 0.5
-    assert noise["pi2", 50]["sigma"] == 7.0
-    assert noise["gpomdp", 2]["sigma"] == 20.0 and noise["gpomdp", 2]["floor"] == 0.1
-    # An explicit --sigma / --floor applies to every updater.
-    jobs = make_jobs(_bench_args(dofs=[2], seeds=1, sigma=[5.0], floor=0.2), ["pi2", "gpomdp"])
-    assert {(j["config"]["exploration"]["sigma"], j["config"]["exploration"]["floor"]) for j in jobs} == {
-        (5.0, 0.2)
-    }
-
-
 def test_rollouts_to_reach():
     from pi2_ros.bench.viapoint import rollouts_to_reach
 
     assert rollouts_to_reach([0, 10, 20, 30], np.array([9.0, 5.0, 3.0, 1.0]), 3.0) == 20
     assert rollouts_to_reach([0, 10], np.array([9.0, 5.0]), 1.0) is None
-
-
-def test_bench_all_writes_one_entry_per_updater_and_dof_count(tmp_path, capsys):
-    from pi2_ros.bench import viapoint
-
-    path = tmp_path / "all.json"
-    argv = ["--algo", "all", "--dofs", "2", "3", "--seeds", "1", "--updates", "3", "--quiet"]
-    argv += ["--json", str(path)]
-    assert viapoint.main(argv) == 0
-    results = json.loads(path.read_text())["results"]
-    assert sorted((r["algo"], r["dofs"]) for r in results) == sorted((a, d) for a in ALL for d in (2, 3))
-    for r in results:
-        assert r["rollouts"] == 20  # 10 + 2 x 5 for PI2 and PI2-CMA, 2 x 10 for updaters without reuse
-        assert set(r["rollouts_to_final_of"]) == set(ALL)
-        assert r["rollouts_to_final_of"][r["algo"]] is not None  # its own final cost is reached
-    assert "Roll-outs (mean curve)" in capsys.readouterr().out
-
-
-def test_sweep_reports_the_best_value(tmp_path, capsys):
-    from pi2_ros.bench import sweep
-
-    path = tmp_path / "sweep.json"
-    argv = ["--algo", "reinforce", "--dofs", "2", "--seeds", "1", "--updates", "3", "--quiet"]
-    argv += ["--param", "learning_rate", "--values", "0.01", "3", "--json", str(path)]
-    assert sweep.main(argv) == 0
-    data = json.loads(path.read_text())
-    assert [r["value"] for r in data["rows"]] == [0.01, 3]
-    best = min(data["rows"], key=lambda r: r["final_cost_mean"])
-    assert data["best"] == [{"algo": "reinforce", "dofs": 2, "value": best["value"]}]
-    assert "best reinforce 2 DOF" in capsys.readouterr().out
 
 
 def test_cmaes_takes_one_sigma_per_dof_as_per_coordinate_scales():
@@ -311,49 +243,3 @@ def test_coupled_exploration_keeps_every_updater_in_the_coupled_subspace(algo):
     delta = learner.theta - theta0
     np.testing.assert_allclose(delta[2], -delta[0], rtol=1e-9, atol=1e-9 * np.abs(delta).max())
     assert np.any(delta[0] != 0)
-
-
-def test_bench_sigma_entries_take_one_std_or_one_per_joint():
-    from pi2_ros.bench import viapoint
-
-    parser = argparse.ArgumentParser()
-    viapoint.add_arguments(parser)
-    args = parser.parse_args(["--dofs", "2", "50", "--sigma", "10,30", "7", "--seeds", "1"])
-    assert args.sigma == [[10.0, 30.0], 7.0]
-    jobs = viapoint.make_jobs(args, ["pi2"])
-    assert [j["config"]["exploration"]["sigma"] for j in jobs] == [[10.0, 30.0], 7.0]
-    args = parser.parse_args(["--dofs", "2", "--seeds", "2", "--first-seed", "100"])
-    held_out = viapoint.make_jobs(args, ["pi2"])
-    assert [j["seed"] for j in held_out] == [100, 101] == [j["config"]["seed"] for j in held_out]
-    with pytest.raises(SystemExit):
-        parser.parse_args(["--sigma", "ten"])
-
-
-def _bench_entry(algo: str, dofs: int, rollouts: list[int], curve: list[float]) -> dict:
-    return {"algo": algo, "dofs": dofs, "rollouts": rollouts[-1], "curve_rollouts": rollouts,
-            "mean_curve": curve, "final_cost_mean": curve[-1]}
-
-
-def test_speedup_counts_rollouts_to_each_cost_on_the_mean_curves(tmp_path, capsys):
-    from pi2_ros.bench import speedup
-
-    equal = [
-        _bench_entry("pi2", 2, [0, 10, 20, 30], [9.0, 4.0, 2.0, 1.0]),
-        _bench_entry("gpomdp", 2, [0, 10, 20, 30], [9.0, 6.0, 5.0, 4.0]),
-    ]
-    long = [_bench_entry("gpomdp", 2, [0, 100, 200, 300], [9.0, 4.0, 3.0, 1.5])]
-    (row,) = speedup.speedups(equal, long)
-    assert row["equal"] == {"cost": 4.0, "gradient_rollouts": 30, "pi2_rollouts": 10, "speedup": 3.0}
-    # The long run's final 1.5: PI2's equal-budget run gets there at 30.
-    assert row["to_long_final"]["pi2_rollouts"] == 30 and row["to_long_final"]["speedup"] == 10.0
-    # PI2's final 1.0 is never reached by the long gradient run: no ratio, printed as a lower bound.
-    assert row["to_pi2_final"]["gradient_rollouts"] is None and row["to_pi2_final"]["speedup"] is None
-    a, b = tmp_path / "a.json", tmp_path / "b.json"
-    a.write_text(json.dumps({"results": equal}))
-    b.write_text(json.dumps({"results": long}))
-    assert speedup.main([str(a), str(b), "--json", str(tmp_path / "s.json")]) == 0
-    assert "> 300/30 = > 10.0x (G never)" in capsys.readouterr().out
-    assert json.loads((tmp_path / "s.json").read_text())["speedups"][0]["dofs"] == 2
-    b.write_text("not json")
-    assert speedup.main([str(a), str(b)]) == 2
-    assert "cannot read" in capsys.readouterr().err

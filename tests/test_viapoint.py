@@ -63,49 +63,39 @@ def test_bad_config():
         ViaPointTask(via_time=2.0)
 
 
-def test_bench_smoke_json_format(tmp_path):
+def test_bench_reads_the_tuned_settings_and_reports_with_intervals(tmp_path):
     import argparse
     import json
 
+    from pi2_ros.bench import protocol
     from pi2_ros.bench import viapoint as bench
 
+    tuned = tmp_path / "tuned.json"
+    chosen = {a: {"chosen": protocol.grid("viapoint", a, 2)[0]} for a in ("pi2", "pibb")}
+    tuned.write_text(json.dumps({"viapoint": {"results": {"2": chosen}}}))
     parser = argparse.ArgumentParser()
     bench.add_arguments(parser)
     out = tmp_path / "r.json"
-    args = parser.parse_args(
-        [
-            "--dofs",
-            "2",
-            "3",
-            "--seeds",
-            "2",
-            "--updates",
-            "3",
-            "--json",
-            str(out),
-            "--out",
-            str(tmp_path),
-            "--quiet",
-        ]
-    )
-    assert bench.run(args) == 0
+    argv = ["--algo", "pi2", "pibb", "--dofs", "2", "--seeds", "2", "--tuned", str(tuned), "--json", str(out),
+            "--out", str(tmp_path), "--workers", "1", "--quiet"]
+    assert bench.run(parser.parse_args(argv)) == 0
     data = json.loads(out.read_text())
-    assert [r["dofs"] for r in data["results"]] == [2, 3]
-    r = data["results"][0]
-    for key in ("algo", "dofs", "seeds", "final_cost_mean", "final_cost_std", "rollouts", "curves"):
-        assert key in r
-    assert r["algo"] == "pi2" and r["seeds"] == 2 and r["rollouts"] == 20
-    assert len(r["curves"]) == 2 and len(r["curves"][0]) == 4
-    assert (tmp_path / "viapoint_learning_curves.png").stat().st_size > 0
+    entries = {e["algo"]: e for e in data["entries"]}
+    assert set(entries) == {"pi2", "pibb"} and entries["pi2"]["seeds"] == [0, 1]
+    assert entries["pi2"]["rollouts"] == 505 and entries["pibb"]["rollouts"] == 510
+    f = entries["pi2"]["final"]
+    assert f["low_95"] <= f["mean"] <= f["high_95"] and f["n"] == 2
+    assert entries["pi2"]["setting"] == chosen["pi2"]["chosen"]
+    (c,) = data["comparisons"]
+    assert c["verdict"] in ("pi2 lower", "pibb lower", "no difference measured")
+    assert set(data["speed"]["2"]["per_algo"]) == {"pi2", "pibb"}
+    assert (tmp_path / "viapoint_learning_curves_2dof.png").stat().st_size > 0
     assert (tmp_path / "viapoint_paths.png").stat().st_size > 0
-    assert bench.run(parser.parse_args(["--algo", "nope"])) == 2
-
-
-def test_updates_to_within():
-    from pi2_ros.bench.viapoint import updates_to_within
-
-    assert updates_to_within([10.0, 5.0, 1.2, 0.97, 1.0]) == 3
-    assert updates_to_within([1.0, 1.0]) == 0
+    # reporting on a tuning seed, an unknown updater, a missing settings file: refused with a message
+    assert bench.run(parser.parse_args(["--algo", "pi2", "--dofs", "2", "--seeds", "2", "--first-seed", "100",
+                                        "--tuned", str(tuned)])) == 2
+    assert bench.run(parser.parse_args(["--algo", "nope", "--tuned", str(tuned)])) == 2
+    assert bench.run(parser.parse_args(["--tuned", str(tmp_path / "none.json")])) == 2
 
 
 def test_vectorised_executor_gives_the_serial_executors_results_bit_for_bit():

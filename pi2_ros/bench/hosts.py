@@ -87,7 +87,7 @@ def _case_runs(
 
         parser = argparse.ArgumentParser()
         dog.add_arguments(parser)
-        opts = parser.parse_args(["--trials", str(args.trials), "--runs", str(n_runs), "--quiet"])
+        opts = parser.parse_args(["--trials", str(args.trials), "--seeds", str(max(n_runs, 2)), "--quiet"])
         options = json.loads(json.dumps(vars(opts), default=str))
         return "dog", "pi2_ros.bench.dog:run_one_of", [[options, s] for s in range(n_runs)], [{}] * n_runs
     from pi2_ros.bench import viapoint

@@ -1,25 +1,24 @@
 """``pi2 bench viapoint``: the paper's multi-DOF via-point benchmark (section IV.A, Fig. 1 and its table).
 
-For every updater, DOF count and seed: learn from the min-jerk initial policy, in process (serial executor,
-or ``--workers`` processes over runs), resolved by :func:`pi2_ros.config.resolve` and built by
-:func:`~pi2_ros.config.build_learner` (the same path as ``pi2 train`` and the learner node).  Reports
-the final noiseless cost mean +- std beside the paper's numbers and the roll-outs each updater needs to reach
-other updaters' final costs, writes JSON, a learning-curve figure (cost against roll-outs, log scale, one
-panel per DOF count, and one figure per DOF count like Fig. 1a, c, e) and an end-effector path figure.
+Every updater runs the setting ``pi2 bench tune`` chose for it on the tuning seeds (the ``--tuned`` file,
+docs/benchmarks/tuned.json) on the evaluation seeds 0-9, which no tuning run used, with the same roll-out
+budget (:mod:`pi2_ros.bench.protocol`).  Runs are in-process (:class:`~pi2_ros.core.executors.
+VectorisedExecutor`, one numpy pass per batch of roll-outs), ``--workers`` processes over runs (results do
+not depend on it).
 
-Defaults are the task settings chosen in docs/core.md (duration 0.5 s, dt 0.01, 10 bases) and the task's
-recommended learner settings per updater and DOF count (K = 10 then 5 reused + 5 new, noise on the most
-active basis, linearly annealed; the tuned settings of docs/updaters.md).  Roll-out budget: every updater
-gets the roll-outs of the PI2 protocol,
-K + (updates - 1)(K - reuse) = 505 by default; an updater that does not accept reused roll-outs
-(``Updater.accepts_reuse``) runs with n_reuse = 0 and 1 + ceil((budget - K) / K) updates of K (510).
+Reported (printed, and written with ``--json``), per DOF count and updater: the final noiseless cost
+mean +- std with the 95 % t interval of the mean; its via-point / acceleration / control terms; speed as the
+roll-outs each seed needs to reach 1.05 x the best final mean cost of any updater at that DOF count (runs
+that never reach it counted as such); every pair of updaters compared on the same seeds
+(:func:`~pi2_ros.bench.paired.paired_difference`: "A lower" only where the 95 % interval of the mean
+difference excludes 0); the paper's numbers beside ours.  ``--out`` writes the learning curves (cost
+against roll-outs, like Fig. 1a, c, e) and the learned end-effector paths.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -28,20 +27,26 @@ from typing import Any
 
 import numpy as np
 
+from pi2_ros.bench import protocol
+from pi2_ros.bench.paired import mean_interval, paired_difference
+
 __all__ = [
-    "GRADIENT_ALGOS",
     "PAPER",
     "add_arguments",
+    "budget",
+    "evaluation_jobs",
+    "job",
+    "load_tuned",
     "make_jobs",
     "rollouts_to_reach",
     "run",
+    "run_jobs",
     "run_one",
-    "run_settings",
+    "speed",
     "summarise",
-    "updates_to_within",
 ]
 
-#: The paper's PI2 row (final cost mean, std) and the gradient baselines, by DOF count.
+#: The paper's final costs (mean, std) by updater and DOF count (its table in section IV.A).
 PAPER: dict[str, dict[int, tuple[float, float]]] = {
     "pi2": {2: (98000, 5000), 10: (15700, 1300), 50: (2800, 150)},
     "reinforce": {2: (125000, 2000), 10: (22000, 700), 50: (19500, 24000)},
@@ -49,404 +54,269 @@ PAPER: dict[str, dict[int, tuple[float, float]]] = {
     "enac": {2: (113000, 10000), 10: (48000, 8000), 50: (22000, 2000)},
 }
 
-#: The paper's gradient baselines (their final costs define the "roll-outs to reach" target).
-GRADIENT_ALGOS = ("reinforce", "gpomdp", "enac")
-
 #: Order of the rows in tables and legends (others follow alphabetically).
-_ORDER = ("pi2", "reinforce", "gpomdp", "enac", "pi2_cma", "pibb", "cmaes")
-
-
-def _sigma_entry(text: str) -> float | list[float]:
-    """A --sigma entry: one std ("12") or one per joint ("10,30")."""
-    try:
-        values = [float(v) for v in text.split(",")]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a std or a comma-separated list of stds: {text!r}") from None
-    return values[0] if len(values) == 1 else values
+ORDER = ("pi2", "reinforce", "gpomdp", "enac", "pi2_cma", "pibb", "cmaes", "cmaes_sep")
+#: Speed threshold: this x the best final mean cost of any updater at the DOF count.
+SPEED_FACTOR = 1.05
+DEFAULT_TUNED = Path("docs/benchmarks/tuned.json")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``pi2 bench viapoint``."""
     g = parser.add_argument_group("benchmark")
+    g.add_argument("--algo", nargs="+", default=["all"], help="updater names, or 'all' (default)")
     g.add_argument("--dofs", type=int, nargs="+", default=[2, 10, 50], help="DOF counts (links)")
-    g.add_argument("--seeds", type=int, default=10, help="runs per DOF count (seeds 0 .. n-1)")
-    g.add_argument(
-        "--first-seed", type=int, default=0, help="first seed (held-out checks of tuned settings, e.g. 100)"
-    )
-    g.add_argument("--updates", type=int, default=100, help="updates of the PI2 protocol (sets the budget)")
-    g.add_argument(
-        "--algo", nargs="+", default=["pi2"], help="updater names from the registry, or 'all' for every one"
-    )
+    g.add_argument("--seeds", type=int, default=10, help="evaluation runs per updater and DOF count")
+    g.add_argument("--first-seed", type=int, default=0, help="first evaluation seed (never a tuning seed)")
+    g.add_argument("--tuned", type=Path, default=DEFAULT_TUNED,
+                   help="settings file written by `pi2 bench tune` (default: %(default)s)")
     g.add_argument("--json", type=Path, default=None, help="write results here")
     g.add_argument("--out", type=Path, default=None, help="directory for the PNG figures")
-    g.add_argument("--workers", type=int, default=1, help="processes over runs (results do not depend on it)")
+    g.add_argument("--updates", type=int, default=100,
+                   help="updates of the PI2 protocol: every updater's roll-out budget (default 100: 505)")
+    g.add_argument("--workers", type=int, default=2, help="processes over runs (at most 2 on 2 cores)")
     from pi2_ros.bench import farm
 
     farm.add_arguments(g)
-    g.add_argument("--quiet", action="store_true", help="only the table")
-    lr = parser.add_argument_group("learning (default: the task's recommended settings)")
-    lr.add_argument("--rollouts", type=int, default=None, help="K of the first update")
-    lr.add_argument("--reuse", type=int, default=None, help="best roll-outs kept per update (0 = none)")
-    lr.add_argument(
-        "--new", type=int, default=None, help="new roll-outs per later update (default K - reuse)"
-    )
-    lr.add_argument(
-        "--noise",
-        choices=["most_active", "gaussian", "gaussian_episodic"],
-        default=None,
-        help="exploration model (default: the task's recommendation; most_active, gaussian_episodic for the "
-        "gradient methods, whose likelihood-ratio estimate needs noise on every parameter)",
-    )
-    lr.add_argument(
-        "--sigma",
-        type=_sigma_entry,
-        nargs="+",
-        default=None,
-        help="noise std per --dofs entry, one for all joints or one per joint (e.g. 10,30); default: "
-        "the task's recommendation for the updater and DOF count (pi2_sim/recommended.yaml)",
-    )
-    lr.add_argument("--schedule", choices=["linear", "exponential", "constant"], default=None)
-    lr.add_argument("--decay", type=float, default=None, help="exponential schedule's factor per update")
-    lr.add_argument(
-        "--floor",
-        type=float,
-        default=None,
-        help="schedule's lower bound on the noise factor",
-    )
-    lr.add_argument("--c", type=float, default=None, help="PI2's eq. (22) constant")
-    lr.add_argument(
-        "--lr", type=float, default=None, help="learning rate of the gradient updaters (default: recommended)"
-    )
-    lr.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="keyword for every selected updater (VALUE as JSON), e.g. --set cov_rate=0.1; repeatable",
-    )
-    t = parser.add_argument_group("task (defaults: docs/core.md)")
-    t.add_argument("--bases", type=int, default=10, help="basis functions per DOF")
-    t.add_argument("--duration", type=float, default=0.5, help="movement duration [s]")
-    t.add_argument("--dt", type=float, default=0.01, help="time step [s]")
-    t.add_argument("--via-time", type=float, default=0.3, help="via-point time [s]")
-    t.add_argument("--no-dt-scale", action="store_true", help="sum r_t per step (costs 1/dt times larger)")
-    t.add_argument("--acc-term", choices=["acceleration", "forcing"], default="acceleration")
-    t.add_argument("--fit", choices=["lwr", "lstsq"], default="lwr", help="DMP fit of the min-jerk demo")
-    t.add_argument(
-        "--theta-units",
-        choices=["forcing", "normalised"],
-        default="forcing",
-        help="forcing: dcp.m, s = (g-y0)/(g_fit-y0_fit); normalised: raw (g-y0) in g_t",
-    )
+    g.add_argument("--quiet", action="store_true", help="only the tables")
 
 
-def updates_to_within(curve: np.ndarray, rel: float = 0.05) -> int:
-    """First update index from which the curve stays within ``rel`` of its final value."""
-    curve = np.asarray(curve, dtype=float)
-    outside = np.abs(curve - curve[-1]) > rel * abs(curve[-1])
-    idx = np.flatnonzero(outside)
-    return 0 if idx.size == 0 else int(idx[-1] + 1)
+def task_params(n_dofs: int) -> dict[str, Any]:
+    """The via-point task of the benchmark (docs/core.md's defaults) for ``n_dofs`` links."""
+    return {"n_dofs": int(n_dofs)}
+
+
+def load_tuned(path: Path, task: str) -> dict[str, Any]:
+    """The ``task`` section of a ``pi2 bench tune`` file; ValueError naming the file if unusable."""
+    try:
+        data = json.loads(Path(path).read_text())
+        return data[task]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"{path}: no {task} settings ({exc}); run `pi2 bench tune --task {task}`") from None
+
+
+def chosen_setting(tuned: dict[str, Any], algo: str, n_dofs: int | None = None) -> dict[str, Any]:
+    """The setting the tuning chose for ``algo`` (at ``n_dofs`` on the arm)."""
+    table = tuned["results"] if n_dofs is None else tuned["results"].get(str(n_dofs), {})
+    if algo not in table:
+        where = "" if n_dofs is None else f" at {n_dofs} DOF"
+        raise ValueError(f"the tuned settings have no {algo}{where}; run `pi2 bench tune` for it")
+    return table[algo]["chosen"]
 
 
 def rollouts_to_reach(curve_rollouts: list[int] | np.ndarray, curve: np.ndarray, target: float) -> int | None:
     """Roll-outs executed when the learning curve first reaches ``target`` (cost <= target), None if never.
 
-    This is the definition of "roll-outs to reach cost X" in docs/updaters.md: applied to the mean curve
-    over seeds; ``curve_rollouts[i]`` counts the exploration roll-outs before curve point i (evaluations not
-    counted).
+    ``curve_rollouts[i]`` counts the exploration roll-outs before curve point i (evaluations not counted).
     """
     # Relative 1e-12: a curve's own final value must count as reached despite summation-order rounding.
     hit = np.flatnonzero(np.asarray(curve, dtype=float) <= target + 1e-12 * abs(target))
     return None if hit.size == 0 else int(np.asarray(curve_rollouts)[hit[0]])
 
 
-def _task_params(args: argparse.Namespace, n_dofs: int) -> dict[str, Any]:
-    return {
-        "n_dofs": n_dofs,
-        "n_bases": args.bases,
-        "duration": args.duration,
-        "dt": args.dt,
-        "via_time": args.via_time,
-        "scale_by_dt": not args.no_dt_scale,
-        "acc_term": args.acc_term,
-        "fit_method": args.fit,
-        "theta_units": args.theta_units,
-    }
-
-
-def _parse_set(items: list[str]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise ValueError(f"--set needs KEY=VALUE, got {item!r}")
-        try:
-            out[key] = json.loads(value)
-        except json.JSONDecodeError:
-            out[key] = value
-    return out
-
-
-def run_settings(algo: str, sigma: float | list[float] | None, args: argparse.Namespace) -> dict[str, Any]:
-    """The run settings the command line gives for ``algo`` (:func:`pi2_ros.config.resolve` adds the task's
-    recommendations for the rest, docs/updaters.md).
-
-    ``--c`` is PI2's, ``--lr`` the gradient updaters', ``--set`` any updater's keyword (``sigma_factor``:
-    the covariance-adapting updaters' sigma0 = factor x sigma); ``--reuse`` applies to the updaters that can
-    reuse roll-outs.
-    """
-    from pi2_ros.core.updaters import UPDATERS
-
-    params: dict[str, Any] = {}
-    if algo == "pi2" and args.c is not None:
-        params["c"] = args.c
-    elif algo in GRADIENT_ALGOS and args.lr is not None:
-        params["learning_rate"] = args.lr
-    params.update(_parse_set(args.set))
-    settings: dict[str, Any] = {"algorithm_params": params}
-    for flag, name in (("rollouts", "n_rollouts"), ("new", "n_new"), ("noise", "exploration"),
-                       ("schedule", "schedule"), ("decay", "decay"), ("floor", "floor")):
-        if getattr(args, flag) is not None:
-            settings[name] = getattr(args, flag)
-    if args.reuse is not None and getattr(UPDATERS[algo], "accepts_reuse", True):
-        settings["n_reuse"] = args.reuse
-    if sigma is not None:
-        settings["sigma"] = sigma
-    return settings
-
-
-def make_jobs(args: argparse.Namespace, algos: list[str]) -> list[dict[str, Any]]:
-    """A picklable job per (updater, DOF count, seed): {"algo", "dofs", "seed", "config": RunConfig dict}.
-
-    Every updater gets the roll-out budget of ``--updates`` updates of the PI2 protocol (as resolved for
-    PI2: 10 roll-outs, then 5 reused + 5 new), in as many updates as its own protocol needs.
-    """
-    from pi2_ros.config import resolve
-
-    jobs: list[dict[str, Any]] = []
-    for j, d in enumerate(args.dofs):
-        sigma = None if args.sigma is None else args.sigma[min(j, len(args.sigma) - 1)]
-        task_params = _task_params(args, d)
-        protocol = resolve("viapoint", "pi2",
-                           {**run_settings("pi2", sigma, args), "task_params": task_params})
-        budget = protocol.learner.n_rollouts + (args.updates - 1) * protocol.learner.new_per_update
-        for algo in algos:
-            settings = {**run_settings(algo, sigma, args), "task_params": task_params}
-            own = resolve("viapoint", algo, settings).learner
-            new = own.new_per_update if own.n_reuse > 0 else own.n_rollouts
-            n_updates = 1 + math.ceil((budget - own.n_rollouts) / new)
-            for seed in range(args.first_seed, args.first_seed + args.seeds):
-                cfg = resolve("viapoint", algo, {**settings, "n_updates": n_updates, "seed": seed,
-                                                  "run_id": f"viapoint-{algo}-{d}dof-seed{seed}"})
-                jobs.append({"algo": algo, "dofs": d, "seed": seed, "config": cfg.to_dict()})
-    return jobs
-
-
-def run_one(job: dict[str, Any], executor: Any = None, task: Any = None) -> dict[str, Any]:
-    """One learning run (picklable job dict -> result dict): curve, roll-outs, timing, final cost terms.
-    Roll-outs run on ``executor`` (default: in-process, serially); ``task``: the job's task, if built."""
-    from pi2_ros.config import RunConfig, build_learner
-    from pi2_ros.core.executors import SerialExecutor
-    from pi2_ros.core.learner import Callback
-    from pi2_ros.tasks import make_task
-
-    cfg = RunConfig.from_dict(job["config"])
-    task = task or make_task(cfg.task, cfg.task_params)
-    times: list[float] = []
-
-    class Timer(Callback):
-        def on_update(self, learner: Any, info: Any) -> None:
-            times.append(info.update_time_s)
-
-    learner = build_learner(cfg, task, executor or SerialExecutor(task), callbacks=[Timer()])
-    curve = learner.learn()
-    n = task.dmp_config.n_steps
-    traj0 = task.simulate(np.broadcast_to(task.initial_theta(), (n, *learner.theta.shape)))
-    traj1 = task.simulate(np.broadcast_to(learner.theta, (n, *learner.theta.shape)))
-    return {
-        "curve": curve,
-        "curve_rollouts": learner.curve_rollouts,
-        "rollouts": learner.n_rollouts,
-        "update_time_ms": 1e3 * float(np.median(times)) if times else None,
-        "final_terms": task.cost_breakdown(learner.theta),
-        "initial_terms": task.cost_breakdown(task.initial_theta()),
-        "path_initial": traj0.y.tolist(),
-        "path_final": traj1.y.tolist(),
-    }
-
-
-def _algos(names: list[str]) -> list[str]:
+def _algos(names: list[str], tuned: dict[str, Any] | None = None) -> list[str]:
     from pi2_ros.core.updaters import UPDATERS
 
     if names == ["all"]:
-        return sorted(UPDATERS, key=lambda a: (_ORDER.index(a) if a in _ORDER else len(_ORDER), a))
+        names = list(UPDATERS)
     unknown = [n for n in names if n not in UPDATERS]
     if unknown:
         raise ValueError(f"unknown --algo {unknown}; registered: {', '.join(sorted(UPDATERS))}")
-    return names
+    return sorted(names, key=lambda a: (ORDER.index(a) if a in ORDER else len(ORDER), a))
 
 
-def run_jobs(jobs: list[dict[str, Any]], workers: int = 1, quiet: bool = False) -> list[dict[str, Any]]:
-    """Run jobs serially or over ``workers`` processes (same results either way)."""
-    if workers > 1:
-        with ProcessPoolExecutor(workers) as pool:
-            return list(pool.map(run_one, jobs))
-    outs = []
-    for job in jobs:
-        outs.append(run_one(job))
+def job(algo: str, n_dofs: int, seed: int, setting: dict[str, Any], paths: bool = False,
+        budget: int | None = None, task: Any = None) -> dict[str, Any]:
+    """A picklable run description: one updater, DOF count, seed and setting, and the run it defines
+    (``config``: the :class:`~pi2_ros.config.RunConfig` as a dict). ``task``: the task, if built."""
+    from pi2_ros.tasks import make_task
+
+    params = task_params(n_dofs)
+    task = task if task is not None else make_task("viapoint", params)
+    cfg = protocol.run_config("viapoint", params, algo, setting, seed, task, budget=budget)
+    return {"algo": algo, "dofs": int(n_dofs), "seed": int(seed), "setting": setting, "paths": paths,
+            "config": cfg.to_dict()}
+
+
+def budget(updates: int) -> int:
+    """Roll-outs of the PI2 protocol with ``updates`` updates: 10, then 5 new per update."""
+    return protocol.ROLLOUTS + (updates - 1) * (protocol.ROLLOUTS - 5)
+
+
+def evaluation_jobs(tuned: dict[str, Any], algos: list[str], dofs: list[int], seeds: list[int],
+                    updates: int = 100) -> list[dict[str, Any]]:
+    """One job per (updater, DOF count, evaluation seed) with the tuned setting; refuses tuning seeds."""
+    from pi2_ros.tasks import make_task
+
+    protocol.check_seeds("viapoint", seeds)
+    tasks = {d: make_task("viapoint", task_params(d)) for d in dofs}
+    return [job(a, d, s, chosen_setting(tuned, a, d), paths=(s == seeds[0]), budget=budget(updates),
+                task=tasks[d]) for a in algos for d in dofs for s in seeds]
+
+
+def make_jobs(args: argparse.Namespace, algos: list[str]) -> list[dict[str, Any]]:
+    """The evaluation jobs of parsed ``pi2 bench viapoint`` options (``--tuned``, ``--dofs``, ``--seeds``,
+    ``--first-seed``, ``--updates``)."""
+    seeds = list(range(args.first_seed, args.first_seed + args.seeds))
+    return evaluation_jobs(load_tuned(args.tuned, "viapoint"), _algos(list(algos)), list(args.dofs), seeds,
+                           args.updates)
+
+
+def run_one(spec: dict[str, Any], executor: Any = None, task: Any = None) -> dict[str, Any]:
+    """One learning run; its curve, roll-out counts and final cost terms (``failed``: why it stopped).
+
+    Roll-outs run on ``executor`` (default: in process, one numpy pass per batch); ``task``: the job's
+    task, if built."""
+    from pi2_ros.config import RunConfig, build_learner
+    from pi2_ros.core.executors import VectorisedExecutor
+    from pi2_ros.tasks import make_task
+
+    cfg = RunConfig.from_dict(spec["config"])
+    task = task if task is not None else make_task(cfg.task, cfg.task_params)
+    learner = build_learner(cfg, task, executor if executor is not None else VectorisedExecutor(task))
+    try:
+        with np.errstate(over="ignore", invalid="ignore"):  # a diverging rule ends in the except below
+            curve = learner.learn()
+    except (RuntimeError, ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
+        # a diverging rule (non-finite parameters or costs) ends its run; it counts as +inf
+        return {"failed": f"{type(exc).__name__}: {exc}", "curve": None}
+    out: dict[str, Any] = {
+        "failed": None,
+        "curve": curve,
+        "curve_rollouts": learner.curve_rollouts,
+        "rollouts": learner.n_rollouts,
+        "final_terms": task.cost_breakdown(learner.theta),
+    }
+    if spec.get("paths"):
+        n = task.dmp_config.n_steps
+        out["initial_terms"] = task.cost_breakdown(task.initial_theta())
+        shape = (n, *learner.theta.shape)
+        out["path_initial"] = task.simulate(np.broadcast_to(task.initial_theta(), shape)).y.tolist()
+        out["path_final"] = task.simulate(np.broadcast_to(learner.theta, shape)).y.tolist()
+    return out
+
+
+def run_jobs(jobs: list[dict[str, Any]], workers: int = 2, quiet: bool = False) -> list[dict[str, Any]]:
+    """Run jobs in ``workers`` processes (1 = in this process); the same results either way."""
+    def report(spec: dict[str, Any], out: dict[str, Any]) -> None:
         if not quiet:
-            print(
-                f"  {job['algo']} {job['dofs']:>2} DOF seed {job['seed']}: final {outs[-1]['curve'][-1]:.0f}",
-                file=sys.stderr,
-            )
+            final = "failed" if out["failed"] else f"{out['curve'][-1]:.0f}"
+            print(f"  {spec['algo']} {spec['dofs']:>2} DOF seed {spec['seed']}: {final}", file=sys.stderr,
+                  flush=True)
+
+    if workers > 1:
+        with ProcessPoolExecutor(min(workers, 2)) as pool:
+            outs = list(pool.map(run_one, jobs, chunksize=1))
+        for spec, out in zip(jobs, outs, strict=True):
+            report(spec, out)
+        return outs
+    outs = []
+    for spec in jobs:
+        outs.append(run_one(spec))
+        report(spec, outs[-1])
     return outs
 
 
-def summarise(jobs: list[dict[str, Any]], outs: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One result entry per (updater, DOF count): the JSON layout of docs/core.md plus roll-outs-to-reach."""
-    results = []
-    keys = list(dict.fromkeys((j["algo"], j["dofs"]) for j in jobs))
-    for algo, d in keys:
+def speed(entries: list[dict[str, Any]], factor: float = SPEED_FACTOR) -> dict[str, Any]:
+    """Roll-outs to reach ``factor`` x the best final mean cost, per seed, for the entries of one DOF count.
+
+    Returns ``{"threshold", "best_algo", "per_algo": {algo: {"rollouts": [per seed or None], "reached",
+    "median_reached"}}}``.
+    """
+    best = min(entries, key=lambda e: e["final"]["mean"])
+    threshold = factor * best["final"]["mean"]
+    per_algo = {}
+    for e in entries:
+        n = [rollouts_to_reach(e["curve_rollouts"], np.array(c), threshold) for c in e["curves"]]
+        hit = [v for v in n if v is not None]
+        per_algo[e["algo"]] = {"rollouts": n, "reached": len(hit), "runs": len(n),
+                               "median_reached": float(np.median(hit)) if hit else None}
+    return {"threshold": threshold, "factor": factor, "best_algo": best["algo"], "per_algo": per_algo}
+
+
+def summarise(jobs: list[dict[str, Any]], outs: list[dict[str, Any]]) -> dict[str, Any]:
+    """Entries per (updater, DOF count), paired comparisons and speed per DOF count (the JSON layout)."""
+    entries: list[dict[str, Any]] = []
+    for algo, d in dict.fromkeys((j["algo"], j["dofs"]) for j in jobs):
         runs = [(j, o) for j, o in zip(jobs, outs, strict=True) if j["algo"] == algo and j["dofs"] == d]
+        failed = [j["seed"] for j, o in runs if o["failed"]]
+        if failed:
+            raise RuntimeError(f"{algo} at {d} DOF failed on seeds {failed}: {runs[0][1]['failed']}")
         curves = np.array([o["curve"] for _, o in runs])
         finals = curves[:, -1]
-        mean_curve = curves.mean(axis=0)
-        terms = {k: float(np.mean([o["final_terms"][k] for _, o in runs])) for k in runs[0][1]["final_terms"]}
+        terms = {k: mean_interval([o["final_terms"][k] for _, o in runs]) for k in ("via", "acceleration",
+                                                                                  "control", "via_error")}
+        first = next(o for j, o in runs if j.get("paths"))
         paper = PAPER.get(algo, {}).get(d)
-        cfg = runs[0][0]["config"]
-        results.append(
-            {
-                "algo": algo,
-                "dofs": d,
-                "seeds": len(runs),
-                "final_cost_mean": float(finals.mean()),
-                "final_cost_std": float(finals.std()),
-                "final_costs": finals.tolist(),
-                "rollouts": int(runs[0][1]["rollouts"]),
-                "curves": curves.tolist(),
-                "curve_rollouts": runs[0][1]["curve_rollouts"],
-                "mean_curve": mean_curve.tolist(),
-                "initial_cost": float(curves[0, 0]),
-                "updates_to_5pct": [updates_to_within(c) for c in curves],
-                "updates_to_5pct_mean_curve": updates_to_within(mean_curve),
-                "update_time_ms": float(np.median([o["update_time_ms"] for _, o in runs])),
-                "final_terms_mean": terms,
-                "initial_terms": runs[0][1]["initial_terms"],
-                "paper_mean": paper[0] if paper else None,
-                "paper_std": paper[1] if paper else None,
-                "settings": {
-                    "algorithm_params": cfg["algorithm_params"],
-                    "exploration": cfg["exploration"],
-                    "learner": {k: v for k, v in cfg["learner"].items() if k != "run_id"},
-                    "task_params": cfg["task_params"],
-                },
-                "_paths": (runs[0][1]["path_initial"], runs[0][1]["path_final"]),
-            }
-        )
-    # Roll-outs of every updater's mean curve to reach every other's final mean cost at the same DOF count,
-    # and to reach the best (lowest) final cost of the paper's gradient methods.
-    for r in results:
-        same = [o for o in results if o["dofs"] == r["dofs"]]
-        r["rollouts_to_final_of"] = {
-            o["algo"]: rollouts_to_reach(r["curve_rollouts"], np.array(r["mean_curve"]), o["final_cost_mean"])
-            for o in same
-        }
-        grads = [o for o in same if o["algo"] in GRADIENT_ALGOS]
-        if grads:
-            best = min(grads, key=lambda o: o["final_cost_mean"])
-            r["gradient_target"] = {"algo": best["algo"], "cost": best["final_cost_mean"]}
-            r["rollouts_to_gradient_final"] = r["rollouts_to_final_of"][best["algo"]]
-    return results
+        entries.append({
+            "algo": algo, "dofs": d, "seeds": [j["seed"] for j, _ in runs],
+            "setting": runs[0][0]["setting"],
+            "final": mean_interval(finals), "final_costs": finals.tolist(),
+            "final_terms": terms, "initial_terms": first["initial_terms"],
+            "rollouts": int(runs[0][1]["rollouts"]), "curve_rollouts": runs[0][1]["curve_rollouts"],
+            "curves": curves.tolist(), "initial_cost": float(curves[0, 0]),
+            "paper": None if paper is None else {"mean": paper[0], "std": paper[1]},
+            "_paths": (first["path_initial"], first["path_final"]),
+        })
+    comparisons, speeds = [], {}
+    for d in dict.fromkeys(e["dofs"] for e in entries):
+        same = [e for e in entries if e["dofs"] == d]
+        speeds[str(d)] = speed(same)
+        for i, a in enumerate(same):
+            for b in same[i + 1:]:
+                if a["seeds"] != b["seeds"]:
+                    raise RuntimeError(f"{a['algo']} and {b['algo']} at {d} DOF ran on different seeds")
+                comparisons.append({"dofs": d, "a": a["algo"], "b": b["algo"],
+                                    **paired_difference(a["final_costs"], b["final_costs"],
+                                                        (a["algo"], b["algo"]))})
+    return {"entries": entries, "comparisons": comparisons, "speed": speeds}
 
 
-def run(args: argparse.Namespace) -> int:
-    """Run the benchmark; returns 0 (or 2 on bad options, with a message on stderr)."""
-    try:
-        algos = _algos(list(args.algo))
-        if args.sigma is not None and len(args.sigma) not in (1, len(args.dofs)):
-            raise ValueError(f"--sigma needs 1 or {len(args.dofs)} values (one per --dofs entry)")
-        if args.seeds < 1 or args.updates < 1 or any(d < 1 for d in args.dofs):
-            raise ValueError("--seeds, --updates and --dofs must be >= 1")
-        if args.first_seed < 0:
-            raise ValueError("--first-seed must be >= 0")
-        jobs = make_jobs(args, algos)
-    except ValueError as exc:
-        print(f"pi2 bench viapoint: {exc}", file=sys.stderr)
-        return 2
-
-    t0 = time.perf_counter()
-    from pi2_ros.bench.farm import from_arguments
-
-    farm = from_arguments(args, "viapoint")
-    if farm is not None:  # every run at once, each a learner of its own, over shared ROS executors
-        with farm:
-            outs = farm.run("pi2_ros.bench.viapoint:run_one", [[job] for job in jobs],
-                            [job["config"]["task_params"] for job in jobs])
-    else:
-        outs = run_jobs(jobs, args.workers, args.quiet)
-    wall = time.perf_counter() - t0
-    results = summarise(jobs, outs)
-
-    _print_table(results)
-    print(f"({len(jobs)} runs, {wall:.1f} s wall)")
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        clean = [{k: v for k, v in r.items() if not k.startswith("_")} for r in results]
-        args.json.write_text(json.dumps({"results": clean}, indent=1))
-        print(f"wrote {args.json}")
-    if args.out is not None:
-        for path in _plot(results, args.out, args.via_time, args.dt):
-            print(f"wrote {path}")
-    return 0
+def lowest(summary: dict[str, Any], n_dofs: int) -> dict[str, Any]:
+    """The updater with the lowest mean final cost at ``n_dofs`` and how each other compares with it."""
+    same = [e for e in summary["entries"] if e["dofs"] == n_dofs]
+    best = min(same, key=lambda e: e["final"]["mean"])["algo"]
+    against = {}
+    for c in summary["comparisons"]:
+        if c["dofs"] == n_dofs and best in (c["a"], c["b"]):
+            other = c["b"] if c["a"] == best else c["a"]
+            against[other] = c["verdict"]
+    return {"algo": best, "against": against,
+            "lower_than_all": all(v == f"{best} lower" for v in against.values())}
 
 
-def _print_table(results: list[dict[str, Any]]) -> None:
-    dofs = sorted({r["dofs"] for r in results})
-    print("Final noiseless cost, mean +- std over seeds (paper's value in brackets)")
-    print(f"{'Algorithm':<12}" + "".join(f"{f'{d}-DOFs':>34}" for d in dofs))
-    for algo in dict.fromkeys(r["algo"] for r in results):
-        row = f"{algo.upper():<12}"
-        for d in dofs:
-            r = next((r for r in results if r["algo"] == algo and r["dofs"] == d), None)
-            if r is None:
-                row += f"{'-':>34}"
-                continue
-            cell = f"{r['final_cost_mean']:.0f} +- {r['final_cost_std']:.0f}"
-            if r["paper_mean"] is not None:
-                cell += f" [{r['paper_mean']:.0f} +- {r['paper_std']:.0f}]"
-            row += f"{cell:>34}"
-        print(row)
-    if any("gradient_target" in r for r in results):
-        print("Roll-outs (mean curve) to reach the best gradient method's final cost X, and budget")
-        for d in dofs:
-            rs = [r for r in results if r["dofs"] == d and "gradient_target" in r]
-            if not rs:
-                continue
-            tgt = rs[0]["gradient_target"]
-            reach = [r["rollouts_to_gradient_final"] for r in rs]
-            reach = ["-" if n is None else n for n in reach]
-            cells = ", ".join(f"{r['algo']} {n}/{r['rollouts']}" for r, n in zip(rs, reach, strict=True))
-            print(f"  {d:>2} DOF, X = {tgt['cost']:.0f} ({tgt['algo']}): {cells}")
-    for r in results:
-        t = r["final_terms_mean"]
-        print(
-            f"  {r['algo']} {r['dofs']:>2} DOF: converged (within 5 %) after"
-            f" {np.mean(r['updates_to_5pct']):.0f}"
-            f" updates (max {max(r['updates_to_5pct'])}); final = via {t['via']:.0f} + acceleration"
-            f" {t['acceleration']:.0f} + control {t['control']:.0f} (via error {t['via_error']:.4f});"
-            f" initial {r['initial_cost']:.0f}; update {r['update_time_ms']:.2f} ms"
-        )
+def _print(summary: dict[str, Any]) -> None:
+    entries = summary["entries"]
+    for d in dict.fromkeys(e["dofs"] for e in entries):
+        same = [e for e in entries if e["dofs"] == d]
+        sp = summary["speed"][str(d)]
+        seeds = f"{same[0]['seeds'][0]}-{same[0]['seeds'][-1]}"
+        print(f"\n{d}-DOF via-point, evaluation seeds {seeds}: final cost"
+              f" mean +- std [95 % interval of the mean] (paper); via / acceleration / control; roll-outs to"
+              f" {sp['factor']} x best = {sp['threshold']:.0f} (median over the runs that reach it)")
+        for e in same:
+            f, t, s = e["final"], e["final_terms"], sp["per_algo"][e["algo"]]
+            paper = "" if e["paper"] is None else f" ({e['paper']['mean']:.0f} +- {e['paper']['std']:.0f})"
+            reach = f"{s['reached']}/{s['runs']} reach it" + (
+                f", median {s['median_reached']:.0f}" if s["median_reached"] is not None else "")
+            interval = f"[{f['low_95']:.0f}, {f['high_95']:.0f}]"
+            print(f"  {e['algo']:<10} {f['mean']:>9.0f} +- {f['std']:<7.0f} {interval}"
+                  f"{paper}; {t['via']['mean']:.0f} / {t['acceleration']['mean']:.0f} /"
+                  f" {t['control']['mean']:.0f}; {reach}")
+        low = lowest(summary, d)
+        print(f"  lowest mean: {low['algo']}; paired over the same seeds: " + ", ".join(
+            f"vs {o}: {v}" for o, v in low["against"].items()))
 
 
-def _curve_axes(ax: Any, results: list[dict[str, Any]], d: int) -> None:
-    for r in (r for r in results if r["dofs"] == d):
-        curves = np.array(r["curves"])
-        x = np.array(r["curve_rollouts"])
-        mean, std = curves.mean(axis=0), curves.std(axis=0)
-        (line,) = ax.plot(x, mean, label=f"{r['algo'].upper()} ({r['seeds']} seeds)")
-        ax.fill_between(x, np.maximum(mean - std, 1e-9), mean + std, color=line.get_color(), alpha=0.2)
-        if r["paper_mean"] is not None:
-            ax.axhline(r["paper_mean"], color=line.get_color(), ls=":", lw=1)
+def _curve_axes(ax: Any, entries: list[dict[str, Any]], d: int) -> None:
+    for e in (e for e in entries if e["dofs"] == d):
+        curves = np.array(e["curves"])
+        x = np.array(e["curve_rollouts"])
+        mean, std = curves.mean(axis=0), curves.std(axis=0, ddof=1)
+        (line,) = ax.plot(x, mean, label=f"{e['algo'].upper()} ({len(curves)} seeds)")
+        ax.fill_between(x, np.maximum(mean - std, 1e-9), mean + std, color=line.get_color(), alpha=0.15)
+        if e["paper"] is not None:
+            ax.axhline(e["paper"]["mean"], color=line.get_color(), ls=":", lw=1)
     ax.set_yscale("log")
     ax.set_xlabel("roll-outs")
     ax.set_ylabel("cost")
@@ -454,66 +324,103 @@ def _curve_axes(ax: Any, results: list[dict[str, Any]], d: int) -> None:
     ax.legend(fontsize=7)
 
 
-def _plot(results: list[dict[str, Any]], out: Path, via_time: float, dt: float) -> list[Path]:
+def _plot(entries: list[dict[str, Any]], out: Path) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from pi2_ros.tasks import make_task
+    from pi2_sim.viapoint import ViaPointConfig, end_effector, joint_positions
 
-    arm = make_task("viapoint", {"n_dofs": 2})  # its kinematics: end_effector, joint_positions (any d)
-    end_effector, joint_positions = arm.end_effector, arm.joint_positions
     out.mkdir(parents=True, exist_ok=True)
-    dofs = sorted({r["dofs"] for r in results})
     written = []
-
-    fig, axes = plt.subplots(1, len(dofs), figsize=(4.8 * len(dofs), 3.8), squeeze=False)
-    for ax, d in zip(axes[0], dofs, strict=True):
-        _curve_axes(ax, results, d)
-    fig.tight_layout()
-    path = out / "viapoint_learning_curves.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    written.append(path)
-    if len({r["algo"] for r in results}) > 1:
-        for d in dofs:  # one figure per DOF count with every updater, like the paper's Fig. 1a, c, e
-            fig, ax = plt.subplots(figsize=(6.4, 4.4))
-            _curve_axes(ax, results, d)
-            fig.tight_layout()
-            path = out / f"viapoint_learning_curves_{d}dof.png"
-            fig.savefig(path, dpi=120)
-            plt.close(fig)
-            written.append(path)
-
+    dofs = list(dict.fromkeys(e["dofs"] for e in entries))
+    for d in dofs:  # one figure per DOF count with every updater, like the paper's Fig. 1a, c, e
+        fig, ax = plt.subplots(figsize=(6.4, 4.4))
+        _curve_axes(ax, entries, d)
+        fig.tight_layout()
+        path = out / f"viapoint_learning_curves_{d}dof.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+    cfg = ViaPointConfig()
+    via_index = round(cfg.via_time / cfg.dt)
     fig, axes = plt.subplots(1, len(dofs), figsize=(4.2 * len(dofs), 4.2), squeeze=False)
-    via_index = round(via_time / dt)
     for ax, d in zip(axes[0], dofs, strict=True):
-        rs = [r for r in results if r["dofs"] == d]
-        lead = next((r for r in rs if r["algo"] == "pi2"), rs[0])
-        y0 = np.array(lead["_paths"][0])
-        y1 = np.array(lead["_paths"][1])
+        same = [e for e in entries if e["dofs"] == d]
+        lead = next((e for e in same if e["algo"] == "pi2"), same[0])
+        y0, y1 = np.array(lead["_paths"][0]), np.array(lead["_paths"][1])
         for i in range(0, len(y1), max(1, len(y1) // 10)):
             pts = joint_positions(y1[i])
             ax.plot(pts[:, 0], pts[:, 1], color="0.7", lw=0.8)
         ee0 = end_effector(y0)
         ax.plot(ee0[:, 0], ee0[:, 1], "k--", label="initial")
-        for r in rs:
-            ee1 = end_effector(np.array(r["_paths"][1]))
-            (line,) = ax.plot(ee1[:, 0], ee1[:, 1], "-", label=f"{r['algo'].upper()} (seed 0)")
+        for e in same:
+            ee1 = end_effector(np.array(e["_paths"][1]))
+            (line,) = ax.plot(ee1[:, 0], ee1[:, 1], "-", label=f"{e['algo'].upper()} (seed {e['seeds'][0]})")
             ax.plot(*ee1[via_index], "o", color=line.get_color(), ms=3)
-        ax.plot(0.5, 0.5, "r*", ms=12, label="via-point G")
+        ax.plot(*cfg.via_point, "r*", ms=12, label="via-point G")
         ax.set_aspect("equal")
         ax.set_xlim(-0.1, 1.1)
         ax.set_ylim(-0.1, 1.0)
         ax.set_title(f"{d}-DOF end-effector path ({lead['algo'].upper()} arm)")
-        ax.legend(fontsize=7, loc="lower left")
+        ax.legend(fontsize=6, loc="lower left")
     fig.tight_layout()
     path = out / "viapoint_paths.png"
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=110)
     plt.close(fig)
     written.append(path)
     return written
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the benchmark; 0, or 2 on bad options or an unusable settings file (a message on stderr)."""
+    try:
+        tuned = load_tuned(args.tuned, "viapoint")
+        algos = _algos(list(args.algo))
+        if args.seeds < 2 or any(d < 1 for d in args.dofs) or args.first_seed < 0:
+            raise ValueError("need --seeds >= 2 (an interval needs two runs), --dofs >= 1, --first-seed >= 0")
+        if args.updates < 1:
+            raise ValueError("need --updates >= 1")
+        seeds = list(range(args.first_seed, args.first_seed + args.seeds))
+        jobs = evaluation_jobs(tuned, algos, list(args.dofs), seeds, args.updates)
+    except ValueError as exc:
+        print(f"pi2 bench viapoint: {exc}", file=sys.stderr)
+        return 2
+    from pi2_ros.bench.farm import from_arguments
+
+    t0 = time.perf_counter()
+    farm = from_arguments(args, "viapoint")
+    if farm is not None:  # every run at once, each a learner of its own, over shared ROS executors
+        with farm:
+            outs = farm.run("pi2_ros.bench.viapoint:run_one", [[j] for j in jobs],
+                            [j["config"]["task_params"] for j in jobs])
+    else:
+        outs = run_jobs(jobs, args.workers, args.quiet)
+    wall = time.perf_counter() - t0
+    try:
+        summary = summarise(jobs, outs)
+    except RuntimeError as exc:
+        print(f"pi2 bench viapoint: {exc}", file=sys.stderr)
+        return 1
+    _print(summary)
+    print(f"({len(jobs)} runs, {wall:.1f} s wall, {min(args.workers, 2)} worker(s))")
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        clean = {**summary, "entries": [{k: v for k, v in e.items() if not k.startswith("_")}
+                                        for e in summary["entries"]]}
+        dofs = dict.fromkeys(e["dofs"] for e in summary["entries"])
+        clean["lowest"] = {str(d): lowest(summary, d) for d in dofs}
+        clean["protocol"] = {"tuned": str(args.tuned), "evaluation_seeds": seeds,
+                             "tuning_seeds": list(protocol.TUNING_SEEDS["viapoint"]),
+                             "budget": budget(args.updates), "wall_s": wall,
+                             "workers": min(args.workers, 2)}
+        args.json.write_text(json.dumps(clean, indent=1))
+        print(f"wrote {args.json}")
+    if args.out is not None:
+        for path in _plot(summary["entries"], args.out):
+            print(f"wrote {path}")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:

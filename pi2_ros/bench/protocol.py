@@ -1,0 +1,253 @@
+"""The comparison protocol of ``pi2 bench tune``, ``pi2 bench viapoint`` and ``pi2 bench dog``.
+
+Every updater is tuned alike and reported on seeds no tuning run used:
+
+* **Seeds.** Tuning runs use :data:`TUNING_SEEDS` (100-102); reported figures
+  use :data:`EVALUATION_SEEDS` (0-9).  The two sets are disjoint (checked by :func:`check_seeds`).
+* **Budget.** Every run gets the roll-outs of the paper's protocol, K + (updates - 1)(K - reuse) with K = 10,
+  reuse 5 and 100 updates on the arm (505), 100 trials on the dog; a rule that reuses no roll-outs runs
+  1 + ceil((budget - K) / K) updates of K (510 / 100).  Every updater gets the same number of settings
+  (:data:`GRID_SIZE`: 12 on the arm, 4 on the dog) x the same tuning seeds, so the same number of tuning
+  roll-outs.
+* **Dimensions.** The exploration noise of every rule: its level ``sigma_factor`` x the task's scale
+  (:func:`task_scale`) -- sigma0 for the rules that adapt their own covariance (CMA-ES, PI^BB, PI2-CMA) --,
+  its schedule, and the noise kind where the rule allows several (PI2: the paper's most-active-basis noise
+  or episodic Gaussian noise; the likelihood-ratio gradients need noise on every parameter, so they run
+  episodic Gaussian noise); plus the rule's own rate (learning rate, decay of the adapted covariance).
+  :func:`grid` lists each rule's settings.
+* **Choice, by successive halving.** Every setting runs on the first tuning seed; the :data:`FINALISTS`
+  settings with the lowest final cost there run on the other tuning seeds too, and the finalist with the
+  lowest mean final cost over all tuning seeds is chosen (a failed run counts as +inf; ties go to the first
+  in the grid).  Per updater that is GRID_SIZE + FINALISTS x (tuning seeds - 1) runs: 12 + 4 x 2 = 20 on
+  the arm, 4 + 2 x 1 = 6 on the dog.
+
+A setting is plain data (JSON): ``{"noise", "sigma_factor", "schedule", "decay", "floor", "reuse",
+"params"}``; :func:`run_config` turns (task, updater, setting, seed) into the run.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "BUDGET",
+    "EVALUATION_SEEDS",
+    "GRID_SIZE",
+    "OWN_EXPLORATION",
+    "TUNING_SEEDS",
+    "check_seeds",
+    "choose",
+    "finalists",
+    "grid",
+    "n_updates",
+    "run_config",
+    "runs_per_updater",
+    "task_scale",
+]
+
+#: Seeds of the tuning runs and of the reported runs, per task.
+TUNING_SEEDS: dict[str, tuple[int, ...]] = {"viapoint": (100, 101, 102), "dog": (100, 101)}
+EVALUATION_SEEDS: tuple[int, ...] = tuple(range(10))
+#: Roll-outs per run (K = 10, then 5 reused + 5 new: the PI2 protocol of the paper).
+BUDGET: dict[str, int] = {"viapoint": 10 + 99 * 5, "dog": 100}
+ROLLOUTS = 10
+#: Settings per updater in the tuning grid (the same for every updater: the same tuning budget).
+GRID_SIZE: dict[str, int] = {"viapoint": 12, "dog": 4}
+#: Settings of the grid that go on from the first tuning seed to the others.
+FINALISTS: dict[str, int] = {"viapoint": 4, "dog": 2}
+#: Updaters that sample their own noise (sigma is their sigma0; the run's exploration model is unused).
+OWN_EXPLORATION = ("cmaes", "cmaes_sep", "pibb", "pi2_cma")
+GRADIENT = ("reinforce", "gpomdp", "enac")
+#: Updaters the dog is not tuned or run with, and why.
+DOG_EXCLUDED = {
+    "enac": "its regression is determined only after 301 roll-outs (6 free DOFs x 50 bases + 1 with the "
+    "mirror coupling; 601 without), so within the dog's 100 trials it never steps",
+}
+
+
+def check_seeds(task: str, seeds: list[int] | tuple[int, ...]) -> None:
+    """Raise ValueError if any reported seed was a tuning seed of ``task``."""
+    used = sorted(set(seeds) & set(TUNING_SEEDS[task]))
+    if used:
+        raise ValueError(f"seeds {used} are tuning seeds of {task}: report on seeds no tuning run used")
+
+
+def _setting(noise: str | None, sigma_factor: float, schedule: str = "linear", floor: float = 0.5,
+             decay: float = 0.99, reuse: int = 0, shape: str = "uniform", params: dict[str, Any] | None = None
+             ) -> dict[str, Any]:
+    """A grid entry: exploration (noise kind, level, its shape over the DOFs, schedule), roll-out reuse,
+    updater keywords."""
+    return {"noise": noise, "sigma_factor": sigma_factor, "shape": shape, "schedule": schedule,
+            "floor": floor, "decay": decay, "reuse": reuse, "params": dict(params or {})}
+
+
+SHAPES = ("uniform", "parameters")
+
+
+def _rates(center: float, n: int = 6) -> list[float]:
+    """n learning rates a factor of 3 apart, the 3rd from the bottom at ``center`` (2 significant digits)."""
+    return [float(f"{center * 3.0 ** (i - 2):.2g}") for i in range(n)]
+
+
+def _viapoint_rate_center(algo: str, n_dofs: int) -> float:
+    # Where each rate grid is centred: REINFORCE / GPOMDP steps scale like 1 / (cost curvature), which falls
+    # with d (log-interpolated over 0.3 / 0.1 / 0.03 at 2 / 10 / 50 DOF); eNAC steps along sigma^2 x the
+    # gradient, dimensionless.
+    if algo == "enac":
+        return 0.03
+    ds, centres = np.log([2, 10, 50]), np.log([0.3, 0.1, 0.03])
+    return float(np.exp(np.interp(np.log(n_dofs), ds, centres)))
+
+
+def grid(task: str, algo: str, n_dofs: int) -> list[dict[str, Any]]:
+    """The tuning grid of ``algo`` on ``task`` (:data:`GRID_SIZE` settings; module docstring)."""
+    if task == "viapoint":
+        out = _viapoint_grid(algo, n_dofs)
+    elif task == "dog":
+        out = _dog_grid(algo)
+    else:
+        raise ValueError(f"no tuning grid for task {task!r}")
+    if len(out) != GRID_SIZE[task]:
+        raise AssertionError(f"{algo} on {task}: {len(out)} settings, the protocol gives {GRID_SIZE[task]}")
+    return out
+
+
+def _viapoint_grid(algo: str, n_dofs: int) -> list[dict[str, Any]]:
+    if algo == "pi2":
+        return [_setting(noise, f, shape=shape, reuse=5) for noise in ("most_active", "gaussian_episodic")
+                for f in (0.5, 0.7, 1.0) for shape in SHAPES]
+    if algo in GRADIENT:
+        return [_setting("gaussian_episodic", 1.0, shape=shape, floor=0.1, params={"learning_rate": lr})
+                for shape in SHAPES for lr in _rates(_viapoint_rate_center(algo, n_dofs))]
+    if algo in ("cmaes", "cmaes_sep"):
+        # sigma0 from 0.03 to 7.3 x the task's scale, a factor 3 apart
+        return [_setting(None, float(f"{0.03 * 3**i:.2g}"), shape=shape)
+                for i in range(6) for shape in SHAPES]
+    if algo in ("pibb", "pi2_cma"):
+        reuse = 5 if algo == "pi2_cma" else 0
+        return [_setting(None, f, reuse=reuse, shape=shape, params={"cov_rate": 0.01, "decay": d})
+                for f in (0.25, 1.0, 4.0) for d in (0.97, 1.0) for shape in SHAPES]
+    raise ValueError(f"no via-point tuning grid for updater {algo!r}")
+
+
+def _dog_grid(algo: str) -> list[dict[str, Any]]:
+    if algo in DOG_EXCLUDED:
+        raise ValueError(f"{algo} is not run on the dog: {DOG_EXCLUDED[algo]}")
+    if algo == "pi2":
+        return [_setting("most_active", f, schedule="exponential", decay=d, floor=0.0, reuse=5)
+                for f in (0.5, 1.0) for d in (0.85, 0.95)]
+    if algo in GRADIENT:
+        return [_setting("gaussian_episodic", 1.0, schedule="exponential", decay=0.85, floor=0.0,
+                         params={"learning_rate": lr}) for lr in (3.0, 10.0, 30.0, 100.0)]
+    if algo in ("cmaes", "cmaes_sep"):
+        return [_setting(None, f) for f in (0.25, 0.5, 1.0, 2.0)]
+    if algo in ("pibb", "pi2_cma"):
+        reuse = 5 if algo == "pi2_cma" else 0
+        return [_setting(None, f, reuse=reuse, params={"cov_rate": 0.01, "decay": d})
+                for f in (0.5, 1.0) for d in (0.9, 1.0)]
+    raise ValueError(f"no dog tuning grid for updater {algo!r}")
+
+
+def finalists(task: str, first_seed_costs: list[float]) -> list[int]:
+    """Indices (grid order) of the :data:`FINALISTS` settings lowest on the first tuning seed."""
+    costs = [c if math.isfinite(c) else math.inf for c in first_seed_costs]
+    order = sorted(range(len(costs)), key=lambda i: (costs[i], i))
+    return sorted(order[: FINALISTS[task]])
+
+
+def choose(scores: dict[int, list[float]]) -> int:
+    """Index of the finalist with the lowest mean final cost over the tuning seeds (non-finite = +inf).
+
+    Args:
+        scores: grid index -> the final costs of that setting on every tuning seed (the finalists).
+    """
+    means = {i: float(np.mean(s)) if np.all(np.isfinite(s)) else math.inf for i, s in scores.items()}
+    return min(means, key=lambda i: (means[i], i))
+
+
+def runs_per_updater(task: str) -> int:
+    """Tuning runs every updater gets: the grid on the first seed, the finalists on the others."""
+    return GRID_SIZE[task] + FINALISTS[task] * (len(TUNING_SEEDS[task]) - 1)
+
+
+def task_scale(task: str, task_obj: Any, shape: str = "uniform") -> np.ndarray:
+    """The exploration scale of a task, (D,) [theta units]: what ``sigma_factor`` multiplies.
+
+    Via-point arm: ``pi2_sim.viapoint.recommended_sigma(d)`` for every DOF (``shape`` "uniform"), or shared
+    out over the DOFs in proportion to the RMS of each DOF's initial parameters, with the same mean
+    ("parameters": a joint that moves twice as far has parameters twice as large and explores twice as
+    much).  Dog: 1000 on thigh and calf, 100 on the hip abduction joints (docs/dog.md; one shape).
+    """
+    if task == "viapoint":
+        from pi2_sim.viapoint import recommended_sigma
+
+        rms = np.sqrt(np.mean(np.asarray(task_obj.initial_theta(), dtype=float) ** 2, axis=1))
+        if shape == "uniform" or not rms.mean() > 0:
+            return np.full(len(rms), recommended_sigma(len(rms)))
+        if shape != "parameters":
+            raise ValueError(f"unknown exploration shape {shape!r}; choose from {SHAPES}")
+        return recommended_sigma(len(rms)) * rms / rms.mean()
+    if task == "dog":
+        from pi2_ros.bench.dog import DEFAULTS
+
+        return np.tile([DEFAULTS["hip_sigma"], DEFAULTS["sigma"], DEFAULTS["sigma"]], 4)
+    raise ValueError(f"no exploration scale for task {task!r}")
+
+
+def n_updates(task: str, reuse: int, budget: int | None = None) -> int:
+    """Updates that spend the task's roll-out budget: K first, then K - reuse new ones per update."""
+    budget = BUDGET[task] if budget is None else budget
+    return 1 + math.ceil((budget - ROLLOUTS) / (ROLLOUTS - reuse))
+
+
+def run_config(task: str, task_params: dict[str, Any], algo: str, setting: dict[str, Any], seed: int,
+               task_obj: Any, coupling: tuple[list[int], list[float]] | None = None,
+               budget: int | None = None) -> Any:
+    """The :class:`~pi2_ros.config.RunConfig` of one protocol run.
+
+    Args:
+        task, task_params: the task; algo: updater name; setting: a grid entry; seed: the run's seed.
+        task_obj: the task built from them (its scale, :func:`task_scale`, and samples per roll-out);
+        coupling: (source, sign) of a DOF coupling (the dog's mirror) or None; budget: roll-outs (default
+            :data:`BUDGET`).
+    """
+    scale = task_scale(task, task_obj, setting.get("shape", "uniform"))
+    n_steps = task_obj.dmp_config.n_steps
+    from pi2_ros.config import RunConfig
+    from pi2_ros.core.exploration import ExplorationConfig
+    from pi2_ros.core.learner import LearnerConfig
+
+    sigma = [float(v) for v in setting["sigma_factor"] * np.asarray(scale, dtype=float)]
+    reuse = int(setting["reuse"])
+    updates = n_updates(task, reuse, budget)
+    params = dict(setting["params"])
+    if algo in OWN_EXPLORATION:
+        params.update(sigma=sigma, n_steps=int(n_steps))
+    source, sign = coupling if coupling is not None else (None, None)
+    return RunConfig(
+        task=task,
+        task_params=dict(task_params),
+        algorithm=algo,
+        algorithm_params=params,
+        exploration=ExplorationConfig(
+            kind=setting["noise"] or "most_active",
+            sigma=sigma,
+            schedule=setting["schedule"],
+            decay=float(setting["decay"]),
+            floor=float(setting["floor"]),
+            n_updates=updates,
+            coupled_to=source,
+            coupling_sign=sign,
+        ),
+        learner=LearnerConfig(
+            n_updates=updates,
+            n_rollouts=ROLLOUTS,
+            n_reuse=reuse,
+            n_new=ROLLOUTS - reuse if reuse > 0 else None,
+            run_id=f"{task}-{algo}-seed{seed}",
+        ),
+        seed=int(seed),
+    )

@@ -1,0 +1,175 @@
+"""``pi2 bench tune``: tune every updater alike on the tuning seeds and write the settings file.
+
+For the via-point arm (``--task viapoint``, per DOF count) or the dog (``--task dog``), every updater runs
+every setting of its grid (:func:`pi2_ros.bench.protocol.grid`: the same number of settings for every
+updater) on the tuning seeds (:data:`~pi2_ros.bench.protocol.TUNING_SEEDS`) with the protocol's roll-out
+budget, and the setting with the lowest mean final cost is chosen.  The file (``--json``, default
+docs/benchmarks/tuned.json) keeps one section per task with the protocol, every grid, every run's final
+cost and the choice; ``pi2 bench viapoint`` and ``pi2 bench dog`` read it.  Running one task keeps the
+other task's section.
+
+Example::
+
+    pi2 bench tune --task viapoint --workers 2
+    pi2 bench tune --task dog
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pi2_ros.bench import protocol, viapoint
+
+__all__ = ["add_arguments", "run", "stage_jobs", "tune_one"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``pi2 bench tune``."""
+    parser.add_argument("--task", choices=["viapoint", "dog"], default="viapoint")
+    parser.add_argument("--algo", nargs="+", default=["all"], help="updater names, or 'all' (default)")
+    parser.add_argument("--dofs", type=int, nargs="+", default=[2, 10, 50], help="via-point DOF counts")
+    parser.add_argument("--json", type=Path, default=viapoint.DEFAULT_TUNED,
+                        help="settings file to write (default: %(default)s)")
+    parser.add_argument("--workers", type=int, default=2,
+                        help="via-point: processes over runs; dog: roll-out processes (at most 2)")
+    parser.add_argument("--quiet", action="store_true", help="no per-run lines")
+
+
+def stage_jobs(task: str, algo: str, n_dofs: int | None, indices: list[int], seeds: list[int]
+               ) -> list[dict[str, Any]]:
+    """Jobs for the given grid settings of one updater on the given tuning seeds."""
+    settings = protocol.grid(task, algo, n_dofs or 0)
+    if task == "dog":
+        from pi2_ros.bench.dog import job as dog_job
+
+        return [{**dog_job(algo, seed, settings[i]), "index": i} for i in indices for seed in seeds]
+    return [{**viapoint.job(algo, n_dofs or 0, seed, settings[i]), "index": i}
+            for i in indices for seed in seeds]
+
+
+def tune_one(task: str, algo: str, n_dofs: int | None, run: Callable[[list[dict[str, Any]]], list[dict]]
+             ) -> dict[str, Any]:
+    """Successive halving for one updater (protocol docstring): the grid with every run's final cost."""
+    seeds = list(protocol.TUNING_SEEDS[task])
+    settings = protocol.grid(task, algo, n_dofs or 0)
+    rows = [{"setting": st, "seeds": [], "finals": [], "failed": []} for st in settings]
+
+    def add(jobs: list[dict[str, Any]], outs: list[dict[str, Any]]) -> None:
+        for spec, out in zip(jobs, outs, strict=True):
+            row = rows[spec["index"]]
+            row["seeds"].append(spec["seed"])
+            row["finals"].append(None if out["failed"] else float(out["curve"][-1]))
+            if out["failed"]:
+                row["failed"].append(out["failed"])
+
+    first = stage_jobs(task, algo, n_dofs, list(range(len(settings))), seeds[:1])
+    add(first, run(first))
+    def cost(row: dict[str, Any]) -> float:
+        return math.inf if row["finals"][0] is None else row["finals"][0]
+
+    best = protocol.finalists(task, [cost(r) for r in rows])
+    second = stage_jobs(task, algo, n_dofs, best, seeds[1:])
+    add(second, run(second))
+    for row in rows:
+        done = all(f is not None for f in row["finals"])
+        row["mean"] = float(np.mean(row["finals"])) if done else None
+    chosen = protocol.choose({i: [math.inf if f is None else f for f in rows[i]["finals"]] for i in best})
+    return {"grid": rows, "finalists": best, "chosen_index": chosen, "chosen": settings[chosen]}
+
+
+def _protocol_doc(task: str, algos: list[str], n_settings: int) -> dict[str, Any]:
+    budget = protocol.BUDGET[task]
+    seeds = list(protocol.TUNING_SEEDS[task])
+    return {
+        "tuning_seeds": seeds,
+        "evaluation_seeds": list(protocol.EVALUATION_SEEDS),
+        "budget_rollouts_per_run": budget,
+        "settings_per_updater": n_settings,
+        "finalists": protocol.FINALISTS[task],
+        "runs_per_updater": protocol.runs_per_updater(task),
+        "tuning_rollouts_per_updater": protocol.runs_per_updater(task) * budget,
+        "choice": "successive halving: every setting on the first tuning seed, the finalists lowest there on"
+                  " the others; the finalist with the lowest mean final cost over all tuning seeds (a failed"
+                  " run counts as +inf)",
+        "updaters": algos,
+        "excluded": {a: why for a, why in protocol.DOG_EXCLUDED.items()} if task == "dog" else {},
+    }
+
+
+def _write(path: Path, task: str, section: dict[str, Any]) -> None:
+    data: dict[str, Any] = {}
+    if path.exists():
+        try:
+            data = json.loads(path.read_text())
+        except ValueError:
+            data = {}
+    data[task] = section
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(data, indent=1))
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the tuning; 0 on success, 2 on bad options.  The file is rewritten after every updater."""
+    try:
+        algos = viapoint._algos(list(args.algo))
+        if args.task == "dog":
+            algos = [a for a in algos if a not in protocol.DOG_EXCLUDED]
+    except ValueError as exc:
+        print(f"pi2 bench tune: {exc}", file=sys.stderr)
+        return 2
+    t0 = time.perf_counter()
+    results: dict[str, Any] = {}
+    if args.task == "viapoint":
+        def run_stage(jobs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+            return viapoint.run_jobs(jobs, args.workers, quiet=True)
+
+        targets = [(a, d) for d in args.dofs for a in algos]
+    else:
+        from pi2_ros.bench import dog
+
+        runner = dog.ProtocolRunner(args.workers)
+
+        def run_stage(jobs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+            return runner.run_jobs(jobs, quiet=True)
+
+        targets = [(a, None) for a in algos]
+    try:
+        for algo, d in targets:
+            t1 = time.perf_counter()
+            entry = tune_one(args.task, algo, d, run_stage)
+            table = results.setdefault(str(d), {}) if d is not None else results
+            table[algo] = entry
+            section = {"protocol": {**_protocol_doc(args.task, algos, protocol.GRID_SIZE[args.task]),
+                                    "wall_s": time.perf_counter() - t0}, "results": results}
+            _write(args.json, args.task, section)
+            row = entry["grid"][entry["chosen_index"]]
+            if not args.quiet:
+                where = f" {d} DOF" if d is not None else ""
+                print(f"{args.task}{where} {algo}: setting {entry['chosen_index']} (finalists "
+                      f"{entry['finalists']}), mean {row['mean']} ({time.perf_counter() - t1:.0f} s): "
+                      f"{json.dumps(entry['chosen'])}", flush=True)
+    finally:
+        if args.task == "dog":
+            runner.close()
+    print(f"({time.perf_counter() - t0:.0f} s wall); wrote {args.json}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Stand-alone entry (``python -m pi2_ros.bench.tune``)."""
+    parser = argparse.ArgumentParser(prog="pi2 bench tune", description=__doc__.splitlines()[0])
+    add_arguments(parser)
+    return run(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

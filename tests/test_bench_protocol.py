@@ -1,0 +1,115 @@
+"""The comparison protocol (pi2_ros.bench.protocol, tune) and the paired statistics it reports with."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from pi2_ros.bench import protocol
+from pi2_ros.bench.paired import NO_DIFFERENCE, mean_interval, paired_difference, t975
+from pi2_ros.core.updaters import UPDATERS
+
+
+def test_tuning_seeds_are_disjoint_from_the_evaluation_seeds():
+    for task, seeds in protocol.TUNING_SEEDS.items():
+        assert not set(seeds) & set(protocol.EVALUATION_SEEDS), task
+        protocol.check_seeds(task, list(protocol.EVALUATION_SEEDS))
+        with pytest.raises(ValueError, match="tuning seeds"):
+            protocol.check_seeds(task, [0, seeds[0]])
+
+
+@pytest.mark.parametrize("n_dofs", [2, 10, 50])
+def test_every_updater_gets_the_same_number_of_settings_and_the_same_budget(n_dofs):
+    from pi2_sim.viapoint import ViaPointTask
+
+    task = ViaPointTask(n_dofs=n_dofs)
+    for shape in protocol.SHAPES:
+        assert protocol.task_scale("viapoint", task, shape).mean() == pytest.approx(
+            {2: 20.0, 10: 15.0, 50: 10.0}[n_dofs])
+    for algo in UPDATERS:
+        settings = protocol.grid("viapoint", algo, n_dofs)
+        assert len(settings) == protocol.GRID_SIZE["viapoint"], algo
+        assert len({json.dumps(s, sort_keys=True) for s in settings}) == len(settings), algo  # all distinct
+        for s in settings:
+            cfg = protocol.run_config("viapoint", {"n_dofs": n_dofs}, algo, s, 0, task)
+            scale = protocol.task_scale("viapoint", task, s["shape"])
+            lc = cfg.learner
+            rollouts = lc.n_rollouts + (lc.n_updates - 1) * (lc.n_rollouts - lc.n_reuse)
+            # never fewer roll-outs than the PI2 protocol's 505, and less than one more update beyond it
+            assert protocol.BUDGET["viapoint"] <= rollouts < protocol.BUDGET["viapoint"] + lc.n_rollouts
+            assert cfg.exploration.n_updates == lc.n_updates
+            if algo in ("reinforce", "gpomdp", "enac"):
+                assert cfg.exploration.kind == "gaussian_episodic" and lc.n_reuse == 0
+            if algo in protocol.OWN_EXPLORATION:
+                assert cfg.algorithm_params["n_steps"] == 51
+                np.testing.assert_allclose(cfg.algorithm_params["sigma"], s["sigma_factor"] * scale)
+            if not UPDATERS[algo].accepts_reuse:
+                assert lc.n_reuse == 0
+    runs = {protocol.runs_per_updater(t) for t in ("viapoint", "dog")}
+    assert runs == {12 + 4 * 2, 4 + 2 * 1}
+
+
+def test_successive_halving_runs_every_setting_once_and_the_finalists_on_every_seed():
+    from pi2_ros.bench.tune import tune_one
+
+    seeds = protocol.TUNING_SEEDS["viapoint"]
+    calls = []
+
+    def fake_run(jobs):  # final cost = grid index + seed offset, so setting 2 is best on every seed
+        calls.extend(jobs)
+        cost = dict(enumerate([5.0, 3.0, 1.0, 4.0, 2.5, 9.0, 2.0, 8.0, 7.0, 6.0, 9.5, 11.0]))
+        return [{"failed": None, "curve": [100.0, cost[j["index"]] + 0.1 * (j["seed"] - seeds[0])]}
+                if not (j["index"] == 6 and j["seed"] != seeds[0]) else {"failed": "diverged", "curve": None}
+                for j in jobs]
+
+    entry = tune_one("viapoint", "pi2", 2, fake_run)
+    assert len(calls) == protocol.runs_per_updater("viapoint")
+    assert entry["finalists"] == [1, 2, 4, 6]  # the four lowest on the first seed, in grid order
+    for i, row in enumerate(entry["grid"]):
+        assert row["seeds"] == (list(seeds) if i in entry["finalists"] else [seeds[0]])
+    assert entry["grid"][6]["mean"] is None and entry["grid"][6]["failed"] == ["diverged"] * 2
+    assert entry["chosen_index"] == 2 and entry["chosen"] == protocol.grid("viapoint", "pi2", 2)[2]
+    assert protocol.choose({0: [1.0, math.nan], 3: [2.0, 2.0]}) == 3  # a failed run counts as +inf
+
+
+def test_t_quantiles_and_the_interval_of_a_mean():
+    assert t975(9) == pytest.approx(2.2622, abs=1e-4)
+    assert t975(4) == pytest.approx(2.7764, abs=1e-4)
+    assert t975(60) == pytest.approx(2.0003, abs=2e-4)
+    assert t975(1000) == pytest.approx(1.9623, abs=2e-4)
+    m = mean_interval([1.0, 2.0, 3.0, 4.0, 5.0])
+    assert m["mean"] == 3.0 and m["std"] == pytest.approx(np.sqrt(2.5))
+    assert m["high_95"] - 3.0 == pytest.approx(2.7764 * np.sqrt(2.5) / np.sqrt(5), rel=1e-4)
+    with pytest.raises(ValueError):
+        mean_interval([1.0])
+
+
+def test_paired_difference_states_an_order_only_where_the_interval_excludes_zero():
+    rng = np.random.default_rng(0)
+    base = rng.normal(100.0, 10.0, 10)  # seed-to-seed spread shared by both methods
+    clearly = paired_difference(base + 5.0 + rng.normal(0, 0.5, 10), base, ("a", "b"))
+    assert clearly["verdict"] == "b lower" and clearly["low_95"] > 0
+    assert clearly["boot_low_95"] > 0 and clearly["pairs"] == 10
+    assert paired_difference(base - 5.0, base + rng.normal(0, 0.5, 10), ("a", "b"))["verdict"] == "a lower"
+    noise = paired_difference(base + np.tile([3.0, -3.0], 5), base, ("a", "b"))  # differences of mean 0
+    assert noise["low_95"] < 0 < noise["high_95"] and noise["verdict"] == NO_DIFFERENCE
+    assert paired_difference(base, base + 1.0) == paired_difference(base, base + 1.0)  # seeded bootstrap
+    with pytest.raises(ValueError, match="equally long"):
+        paired_difference([1.0, 2.0], [1.0])
+
+
+def test_speed_counts_the_rollouts_to_the_threshold_and_the_runs_that_never_reach_it():
+    from pi2_ros.bench.viapoint import speed
+
+    rollouts = [0, 10, 20, 30]
+    fast = {"algo": "a", "curve_rollouts": rollouts, "curves": [[9, 4, 2, 1.0], [9, 3, 1.5, 1.0]],
+            "final": {"mean": 1.0}}
+    slow = {"algo": "b", "curve_rollouts": rollouts, "curves": [[9, 8, 6, 2.0], [9, 5, 1.04, 1.0]],
+            "final": {"mean": 1.5}}
+    s = speed([fast, slow])
+    assert s["threshold"] == pytest.approx(1.05) and s["best_algo"] == "a"
+    assert s["per_algo"]["a"]["rollouts"] == [30, 30]
+    assert s["per_algo"]["b"]["rollouts"] == [None, 20] and s["per_algo"]["b"]["reached"] == 1
