@@ -91,6 +91,14 @@ def test_bench_reads_the_tuned_settings_and_reports_with_intervals(tmp_path):
     assert set(data["speed"]["2"]["per_algo"]) == {"pi2", "pibb"}
     assert (tmp_path / "viapoint_learning_curves_2dof.png").stat().st_size > 0
     assert (tmp_path / "viapoint_paths.png").stat().st_size > 0
+    # entries run separately and merged compare as if run together
+    for i, e in enumerate(data["entries"]):
+        (tmp_path / f"part{i}.json").write_text(json.dumps({**data, "entries": [e]}))
+    merged = tmp_path / "merged.json"
+    parts = [str(tmp_path / "part0.json"), str(tmp_path / "part1.json")]
+    assert bench.run(parser.parse_args(["--merge", *parts, "--json", str(merged)])) == 0
+    assert json.loads(merged.read_text())["comparisons"] == data["comparisons"]
+    assert bench.run(parser.parse_args(["--merge", parts[0], parts[0]])) == 2  # the same entry twice
     # reporting on a tuning seed, an unknown updater, a missing settings file: refused with a message
     assert bench.run(parser.parse_args(["--algo", "pi2", "--dofs", "2", "--seeds", "2", "--first-seed", "100",
                                         "--tuned", str(tuned)])) == 2

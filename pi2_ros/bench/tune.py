@@ -29,7 +29,7 @@ import numpy as np
 
 from pi2_ros.bench import protocol, viapoint
 
-__all__ = ["add_arguments", "run", "stage_jobs", "tune_one"]
+__all__ = ["add_arguments", "recommended_block", "run", "stage_jobs", "tune_one"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -84,6 +84,28 @@ def tune_one(task: str, algo: str, n_dofs: int | None, run: Callable[[list[dict[
         row["mean"] = float(np.mean(row["finals"])) if done else None
     chosen = protocol.choose({i: [math.inf if f is None else f for f in rows[i]["finals"]] for i in best})
     return {"grid": rows, "finalists": best, "chosen_index": chosen, "chosen": settings[chosen]}
+
+
+def recommended_block(task: str, section: dict[str, Any]) -> dict[str, Any]:
+    """The chosen settings of a tuned.json ``task`` section as a task package's recommended settings
+    (``updater -> DOF count or "*" -> run settings``: exploration, sigma, schedule, decay, floor, n_reuse,
+    n_updates, algorithm_params), so that a run started with no settings runs what the benchmark reports."""
+    from pi2_sim.tasks import make_task
+
+    block: dict[str, Any] = {}
+    tables = section["results"].items() if task == "viapoint" else [("*", section["results"])]
+    for d, table in tables:
+        built = make_task("viapoint", {"n_dofs": int(d)}) if task == "viapoint" else make_task("dog", {})
+        for algo, entry in table.items():
+            s = entry["chosen"]
+            scale = protocol.task_scale(task, built, s.get("shape", "uniform"))
+            sigma = [round(float(v), 6) for v in s["sigma_factor"] * scale]
+            reuse = int(s["reuse"])
+            row = {"exploration": s["noise"] or "most_active", "sigma": sigma, "schedule": s["schedule"],
+                   "decay": s["decay"], "floor": s["floor"], "n_reuse": reuse,
+                   "n_updates": protocol.n_updates(task, reuse), "algorithm_params": dict(s["params"])}
+            block.setdefault(algo, {})[d if d == "*" else int(d)] = row
+    return block
 
 
 def _protocol_doc(task: str, algos: list[str], n_settings: int) -> dict[str, Any]:

@@ -79,6 +79,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
     farm.add_arguments(g)
     g.add_argument("--quiet", action="store_true", help="only the tables")
+    g.add_argument("--merge", type=Path, nargs="+", default=None, metavar="JSON",
+                   help="run nothing: combine the entries of earlier --json files (same evaluation "
+                        "seeds) and compare them all, as if run together")
 
 
 def task_params(n_dofs: int) -> dict[str, Any]:
@@ -258,6 +261,11 @@ def summarise(jobs: list[dict[str, Any]], outs: list[dict[str, Any]]) -> dict[st
             "paper": None if paper is None else {"mean": paper[0], "std": paper[1]},
             "_paths": (first["path_initial"], first["path_final"]),
         })
+    return compare(entries)
+
+
+def compare(entries: list[dict[str, Any]]) -> dict[str, Any]:
+    """Paired comparisons of every pair of entries and speed, per DOF count (the rest of the JSON layout)."""
     comparisons, speeds = [], {}
     for d in dict.fromkeys(e["dofs"] for e in entries):
         same = [e for e in entries if e["dofs"] == d]
@@ -373,8 +381,38 @@ def _plot(entries: list[dict[str, Any]], out: Path) -> list[Path]:
     return written
 
 
+def _merge(args: argparse.Namespace) -> int:
+    entries, protocols = [], []
+    try:
+        for path in args.merge:
+            data = json.loads(path.read_text())
+            entries += data["entries"]
+            protocols.append({**data["protocol"], "file": str(path),
+                              "entries": [[e["algo"], e["dofs"]] for e in data["entries"]]})
+        keys = [(e["algo"], e["dofs"]) for e in entries]
+        if len(set(keys)) != len(keys):
+            raise ValueError("an (updater, DOF count) appears in more than one file")
+        summary = compare(entries)
+    except (OSError, ValueError, KeyError, TypeError, RuntimeError) as exc:
+        print(f"pi2 bench viapoint --merge: {exc}", file=sys.stderr)
+        return 2
+    _print(summary)
+    if args.json is not None:
+        dofs = dict.fromkeys(e["dofs"] for e in entries)
+        out = {**summary, "lowest": {str(d): lowest(summary, d) for d in dofs},
+               "protocol": {**{k: v for k, v in protocols[0].items()
+                               if k not in ("file", "entries", "wall_s")},
+                            "wall_s": sum(p["wall_s"] for p in protocols), "merged": protocols}}
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(out, indent=1))
+        print(f"wrote {args.json}")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the benchmark; 0, or 2 on bad options or an unusable settings file (a message on stderr)."""
+    if args.merge:
+        return _merge(args)
     try:
         tuned = load_tuned(args.tuned, "viapoint")
         algos = _algos(list(args.algo))
