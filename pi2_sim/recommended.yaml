@@ -20,69 +20,241 @@
 # docs/dog.md for the dog. The benchmark protocol's tuning (`pi2 bench ...`, docs/benchmarks.md) writes this
 # file's values; keep its layout.
 
+# The viapoint rows per updater and DOF count are the settings `pi2 bench tune --task viapoint` chose (a
+# 50-DOF row of only {sigma: 10.0}: not tuned at 50 DOF yet, the task's scale as one std)
+# (docs/benchmarks/tuned.json); the dog's PI2 row is the one its tuning chose.
+
 viapoint:
-  "*":
-    "*": {schedule: linear}
-    # the task's exploration scale: the gradient methods explore with it, the covariance-adapting updaters
-    # start from sigma_factor times it
+  '*':
+    '*': {schedule: linear}
     2: {sigma: 20.0, floor: 0.1}
     10: {sigma: 15.0, floor: 0.1}
     50: {sigma: 10.0, floor: 0.1}
   pi2:
-    # PI2's tuned noise: with 2 links the second joint, which moves twice as far, explores three times as much
-    2: {sigma: [10.0, 30.0], floor: 0.5}
-    10: {sigma: 12.0, floor: 0.5}
-    50: {sigma: 7.0, floor: 0.5}
-  # the gradient methods: noise held over the roll-out on every parameter (their likelihood-ratio estimate
-  # needs it, pi2_ros.core.updaters.gradient.check_full_draws)
+    2:
+      exploration: gaussian_episodic
+      sigma: [9.333333, 18.666667]
+      schedule: linear
+      decay: 0.99
+      floor: 0.5
+      n_reuse: 5
+      n_updates: 100
+      algorithm_params: {}
+    10:
+      exploration: most_active
+      sigma: [10.5, 10.5, 10.5, 10.5, 10.5, 10.5, 10.5, 10.5, 10.5, 10.5]
+      schedule: linear
+      decay: 0.99
+      floor: 0.5
+      n_reuse: 5
+      n_updates: 100
+      algorithm_params: {}
+    50:
+      exploration: gaussian_episodic
+      sigma: [5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0,
+        5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0,
+        5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0]
+      schedule: linear
+      decay: 0.99
+      floor: 0.5
+      n_reuse: 5
+      n_updates: 100
+      algorithm_params: {}
   reinforce:
-    "*": {exploration: gaussian_episodic}
-    2: {algorithm_params: {learning_rate: 3.0}}
-    10: {algorithm_params: {learning_rate: 0.3}}
-    50: {algorithm_params: {learning_rate: 0.1}}
+    2:
+      exploration: gaussian_episodic
+      sigma: [13.333333, 26.666667]
+      schedule: linear
+      decay: 0.99
+      floor: 0.1
+      n_reuse: 0
+      n_updates: 51
+      algorithm_params: {learning_rate: 0.9}
+    10:
+      exploration: gaussian_episodic
+      sigma: [7.894737, 15.789474, 15.789474, 15.789474, 15.789474, 15.789474, 15.789474, 15.789474, 15.789474,
+        15.789474]
+      schedule: linear
+      decay: 0.99
+      floor: 0.1
+      n_reuse: 0
+      n_updates: 51
+      algorithm_params: {learning_rate: 0.3}
+    50:
+      exploration: gaussian_episodic
+      sigma: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0,
+        10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0,
+        10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
+      schedule: linear
+      decay: 0.99
+      floor: 0.1
+      n_reuse: 0
+      n_updates: 51
+      algorithm_params: {learning_rate: 0.09}
   gpomdp:
-    "*": {exploration: gaussian_episodic}
-    2: {algorithm_params: {learning_rate: 3.0}}
-    10: {algorithm_params: {learning_rate: 0.3}}
-    50: {algorithm_params: {learning_rate: 0.1}}
+    2:
+      exploration: gaussian_episodic
+      sigma: [13.333333, 26.666667]
+      schedule: linear
+      decay: 0.99
+      floor: 0.1
+      n_reuse: 0
+      n_updates: 51
+      algorithm_params: {learning_rate: 0.9}
+    10:
+      exploration: gaussian_episodic
+      sigma: [7.894737, 15.789474, 15.789474, 15.789474, 15.789474, 15.789474, 15.789474, 15.789474, 15.789474,
+        15.789474]
+      schedule: linear
+      decay: 0.99
+      floor: 0.1
+      n_reuse: 0
+      n_updates: 51
+      algorithm_params: {learning_rate: 0.3}
+    50:
+      exploration: gaussian_episodic
+      sigma: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0,
+        10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0,
+        10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
+      schedule: linear
+      decay: 0.99
+      floor: 0.1
+      n_reuse: 0
+      n_updates: 51
+      algorithm_params: {learning_rate: 0.09}
   enac:
-    "*": {exploration: gaussian_episodic}
-    2: {algorithm_params: {learning_rate: 0.015}}
-    10: {algorithm_params: {learning_rate: 0.02}}
-    50: {algorithm_params: {learning_rate: 0.1}}
+    2:
+      exploration: gaussian_episodic
+      sigma: [13.333333, 26.666667]
+      schedule: linear
+      decay: 0.99
+      floor: 0.1
+      n_reuse: 0
+      n_updates: 51
+      algorithm_params: {learning_rate: 0.01}
+    10:
+      exploration: gaussian_episodic
+      sigma: [15.0, 15.0, 15.0, 15.0, 15.0, 15.0, 15.0, 15.0, 15.0, 15.0]
+      schedule: linear
+      decay: 0.99
+      floor: 0.1
+      n_reuse: 0
+      n_updates: 51
+      algorithm_params: {learning_rate: 0.0033}
+    50: {sigma: 10.0}
   pi2_cma:
-    "*": {n_reuse: 5, algorithm_params: {sigma_factor: 1.0, cov_rate: 0.01, decay: 0.99}}
+    2:
+      exploration: most_active
+      sigma: [13.333333, 26.666667]
+      schedule: linear
+      decay: 0.99
+      floor: 0.5
+      n_reuse: 5
+      n_updates: 100
+      algorithm_params: {cov_rate: 0.01, decay: 0.97}
+    10:
+      exploration: most_active
+      sigma: [15.0, 15.0, 15.0, 15.0, 15.0, 15.0, 15.0, 15.0, 15.0, 15.0]
+      schedule: linear
+      decay: 0.99
+      floor: 0.5
+      n_reuse: 5
+      n_updates: 100
+      algorithm_params: {cov_rate: 0.01, decay: 0.97}
+    50: {sigma: 10.0}
   pibb:
-    "*": {n_reuse: 0, algorithm_params: {sigma_factor: 1.5, cov_rate: 0.01, decay: 0.98}}
+    2:
+      exploration: most_active
+      sigma: [80.0, 80.0]
+      schedule: linear
+      decay: 0.99
+      floor: 0.5
+      n_reuse: 0
+      n_updates: 51
+      algorithm_params: {cov_rate: 0.01, decay: 0.97}
+    10:
+      exploration: most_active
+      sigma: [7.894737, 15.789474, 15.789474, 15.789474, 15.789474, 15.789474, 15.789474, 15.789474, 15.789474,
+        15.789474]
+      schedule: linear
+      decay: 0.99
+      floor: 0.5
+      n_reuse: 0
+      n_updates: 51
+      algorithm_params: {cov_rate: 0.01, decay: 1.0}
+    50: {sigma: 10.0}
   cmaes:
-    "*": {algorithm_params: {sigma_factor: 1.0}}
+    2:
+      exploration: most_active
+      sigma: [97.333333, 194.666667]
+      schedule: linear
+      decay: 0.99
+      floor: 0.5
+      n_reuse: 0
+      n_updates: 51
+      algorithm_params: {}
+    10:
+      exploration: most_active
+      sigma: [12.15, 12.15, 12.15, 12.15, 12.15, 12.15, 12.15, 12.15, 12.15, 12.15]
+      schedule: linear
+      decay: 0.99
+      floor: 0.5
+      n_reuse: 0
+      n_updates: 51
+      algorithm_params: {}
+    50: {sigma: 10.0}
   cmaes_sep:
-    "*": {algorithm_params: {sigma_factor: 1.0}}
-
+    2:
+      exploration: most_active
+      sigma: [32.0, 64.0]
+      schedule: linear
+      decay: 0.99
+      floor: 0.5
+      n_reuse: 0
+      n_updates: 51
+      algorithm_params: {}
+    10:
+      exploration: most_active
+      sigma: [12.15, 12.15, 12.15, 12.15, 12.15, 12.15, 12.15, 12.15, 12.15, 12.15]
+      schedule: linear
+      decay: 0.99
+      floor: 0.5
+      n_reuse: 0
+      n_updates: 51
+      algorithm_params: {}
+    50: {sigma: 10.0}
 dog:
-  "*":
-    # the paper's protocol: 10 roll-outs, then the best 5 kept and 5 new per update: 100 trials = 19 updates.
-    # Noise std per DOF, legs FR, FL, RR, RL x (hip, upper, lower): hips explore less; the left legs explore
-    # as the right ones, mirrored (a jump straight ahead is symmetric). docs/dog.md.
-    "*":
+  '*':
+    '*':
       n_updates: 19
       sigma: [100.0, 1000.0, 1000.0, 100.0, 1000.0, 1000.0, 100.0, 1000.0, 1000.0, 100.0, 1000.0, 1000.0]
       coupling: mirror
       schedule: exponential
       decay: 0.85
       floor: 0.0
-  # the other updaters: the via-point arm's settings at 12 DOFs (not tuned on the dog)
   reinforce:
-    "*": {exploration: gaussian_episodic, algorithm_params: {learning_rate: 0.2648937098446583}}
+    '*':
+      exploration: gaussian_episodic
+      algorithm_params: {learning_rate: 0.2648937098446583}
   gpomdp:
-    "*": {exploration: gaussian_episodic, algorithm_params: {learning_rate: 0.2648937098446583}}
+    '*':
+      exploration: gaussian_episodic
+      algorithm_params: {learning_rate: 0.2648937098446583}
   enac:
-    "*": {exploration: gaussian_episodic, algorithm_params: {learning_rate: 0.023999999999999997}}
+    '*':
+      exploration: gaussian_episodic
+      algorithm_params: {learning_rate: 0.023999999999999997}
   pi2_cma:
-    "*": {n_reuse: 5, algorithm_params: {sigma_factor: 1.0, cov_rate: 0.01, decay: 0.99}}
+    '*':
+      n_reuse: 5
+      algorithm_params: {sigma_factor: 1.0, cov_rate: 0.01, decay: 0.99}
   pibb:
-    "*": {n_reuse: 0, algorithm_params: {sigma_factor: 1.5, cov_rate: 0.01, decay: 0.98}}
+    '*':
+      n_reuse: 0
+      algorithm_params: {sigma_factor: 1.5, cov_rate: 0.01, decay: 0.98}
   cmaes:
-    "*": {algorithm_params: {sigma_factor: 1.0}}
+    '*':
+      algorithm_params: {sigma_factor: 1.0}
   cmaes_sep:
-    "*": {algorithm_params: {sigma_factor: 1.0}}
+    '*':
+      algorithm_params: {sigma_factor: 1.0}

@@ -5,34 +5,47 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from pi2_ros.config import SETTINGS, build_learner, resolve
 from pi2_ros.core.executors import SerialExecutor
 from pi2_ros.core.updaters import UPDATERS
 from pi2_ros.recommended import RecommendedSettings
-from pi2_ros.tasks import make_task, recommended, registered
+from pi2_ros.tasks import make_task, registered
 
 ARM2 = {"task_params": {"n_dofs": 2}}
 
 
-def test_pi2_on_the_arm_gets_its_tuned_noise_per_dof_count():
-    cfg = resolve("viapoint", "pi2", ARM2)
-    assert cfg.exploration.sigma == [10.0, 30.0] and cfg.exploration.floor == 0.5
-    assert cfg.exploration.schedule == "linear" and cfg.learner.n_reuse == 5
-    assert resolve("viapoint", "pi2", {"task_params": {"n_dofs": 50}}).exploration.sigma == 7.0
-    # the task's default is 10 links
-    assert resolve().exploration.sigma == 12.0 and resolve().task == "viapoint"
+def test_the_recommended_settings_are_the_ones_the_benchmark_protocol_chose():
+    """pi2 train / the learner node with no settings run what docs/benchmarks reports: every tuned
+    (updater, DOF count) of docs/benchmarks/tuned.json resolves to the protocol's run of that setting."""
+    import json
+    from pathlib import Path
+
+    from pi2_ros.bench import protocol
+
+    tuned = json.loads((Path(__file__).parents[1] / "docs/benchmarks/tuned.json").read_text())["viapoint"]
+    for d, table in tuned["results"].items():
+        task = make_task("viapoint", {"n_dofs": int(d)})
+        for algo, entry in table.items():
+            cfg = resolve("viapoint", algo, {"task_params": {"n_dofs": int(d)}, "seed": 3, "run_id": "r"})
+            ref = protocol.run_config("viapoint", {"n_dofs": int(d)}, algo, entry["chosen"], 3, task)
+            assert cfg.exploration.kind == ref.exploration.kind, (algo, d)
+            np.testing.assert_allclose(cfg.exploration.sigma, ref.exploration.sigma, rtol=1e-6)
+            assert (cfg.exploration.floor, cfg.exploration.schedule) == (ref.exploration.floor,
+                                                                         ref.exploration.schedule)
+            assert (cfg.learner.n_updates, cfg.learner.n_reuse) == (ref.learner.n_updates,
+                                                                     ref.learner.n_reuse)
+            for key, value in ref.algorithm_params.items():
+                np.testing.assert_allclose(cfg.algorithm_params[key], value, rtol=1e-6)
 
 
-def test_updaters_that_cannot_reuse_get_no_reuse_and_their_tuned_rate():
+def test_updaters_that_cannot_reuse_get_no_reuse():
     for name in ("reinforce", "gpomdp", "enac", "cmaes"):
         assert not UPDATERS[name].accepts_reuse
         cfg = resolve("viapoint", name, ARM2)
         assert cfg.learner.n_reuse == 0 and cfg.learner.new_per_update == cfg.learner.n_rollouts == 10
-    assert resolve("viapoint", "reinforce", ARM2).algorithm_params == {"learning_rate": 3.0}
-    enac = resolve("viapoint", "enac", {"task_params": {"n_dofs": 50}})
-    assert enac.algorithm_params["learning_rate"] == 0.1
     with pytest.raises(ValueError, match="cannot reuse roll-outs: n_reuse must be 0"):
         resolve("viapoint", "cmaes", {"n_reuse": 5})
 
@@ -40,12 +53,11 @@ def test_updaters_that_cannot_reuse_get_no_reuse_and_their_tuned_rate():
 def test_cmaes_gets_sigma0_from_the_run_sigma_and_the_task_steps():
     cfg = resolve("viapoint", "cmaes")
     n_steps = make_task("viapoint").dmp_config.n_steps
-    assert cfg.algorithm_params == {"sigma": 15.0, "n_steps": n_steps}  # sigma_factor 1 x the arm's 15
+    assert cfg.algorithm_params["n_steps"] == n_steps
+    assert cfg.algorithm_params["sigma"] == cfg.exploration.sigma  # sigma_factor 1 x the run's sigma
     assert resolve("viapoint", "cmaes", {"sigma": 4.0}).algorithm_params["sigma"] == 4.0
-    pibb = resolve("viapoint", "pibb", ARM2)
-    assert pibb.algorithm_params["sigma"] == 1.5 * 20.0 and pibb.learner.n_reuse == 0
-    assert resolve("viapoint", "pibb", {"algorithm_params": {"sigma_factor": 2.0}}).algorithm_params[
-        "sigma"] == 30.0
+    assert resolve("viapoint", "pibb", {"sigma": 15.0, "algorithm_params": {"sigma_factor": 2.0}}
+                   ).algorithm_params["sigma"] == 30.0
     with pytest.raises(ValueError, match="sigma_factor does not apply"):
         resolve("viapoint", "pi2", {"algorithm_params": {"sigma_factor": 2.0}})
 
@@ -89,15 +101,14 @@ def test_pi2_sim_registers_its_tasks_through_the_entry_points():
 
 
 def test_between_listed_dof_counts_numbers_are_interpolated_geometrically():
-    sigma = recommended("viapoint", "pi2", 20)["sigma"]  # 12 at 10 links, 7 at 50
+    table = RecommendedSettings({"pi2": {2: {"sigma": [10.0, 30.0], "floor": 0.5}, 10: {"sigma": 12.0},
+                                         50: {"sigma": 7.0, "floor": 0.5, "algorithm_params": {"c": 10.0}}}})
     t = math.log(2) / math.log(5)
-    assert sigma == pytest.approx(math.exp((1 - t) * math.log(12.0) + t * math.log(7.0)))
+    assert table("pi2", 20)["sigma"] == pytest.approx(math.exp((1 - t) * math.log(12.0) + t * math.log(7.0)))
     t = math.log(5 / 2) / math.log(10 / 2)  # 2 links: [10, 30], one per joint: their mean stands for both
-    assert recommended("viapoint", "pi2", 5)["sigma"] == [pytest.approx(20.0 ** (1 - t) * 12.0 ** t)]
-    assert recommended("viapoint", "pi2", 1) == recommended("viapoint", "pi2", 2)  # held beyond the table
-    assert recommended("viapoint", "pi2", 20)["floor"] == pytest.approx(0.5)
-    rate = recommended("viapoint", "gpomdp", 20)["algorithm_params"]["learning_rate"]
-    assert 0.1 < rate < 0.3
+    assert table("pi2", 5)["sigma"] == [pytest.approx(20.0 ** (1 - t) * 12.0 ** t)]
+    assert table("pi2", 1) == table("pi2", 2)  # held beyond the table
+    assert table("pi2", 60)["floor"] == pytest.approx(0.5)
 
 
 def test_recommendation_blocks_merge_in_order():

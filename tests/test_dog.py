@@ -181,7 +181,7 @@ def test_task_cost_on_a_hand_made_rollout(task):
                 dict(floor_contact=True)):
         st.landing = dataclasses.replace(D.Landing(100, 0.9, 1.0, ("FL_toe", "FR_toe"), 0.7, 0.95, False,
                                                    False), **bad)
-        assert task.cost(D.DogRollout(y=np.zeros((n, 12)), ydd=ydd, sim=st)).measurements["across"] == 0.0
+        assert task.cost(DogRollout(y=np.zeros((n, 12)), ydd=ydd, sim=st)).measurements["across"] == 0.0
 
 
 def test_control_cost_weights_are_a2_per_dof(task):

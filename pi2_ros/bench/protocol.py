@@ -173,17 +173,26 @@ def runs_per_updater(task: str) -> int:
     return GRID_SIZE[task] + FINALISTS[task] * (len(TUNING_SEEDS[task]) - 1)
 
 
+#: The via-point arm's exploration scale by DOF count [theta units]: the noise level the first PI2 sweep
+#: of docs/core.md settled on; the grids' levels multiply it.
+VIAPOINT_SCALE: dict[int, float] = {2: 20.0, 10: 15.0, 50: 10.0}
+
+
+def recommended_sigma(n_dofs: int) -> float:
+    """:data:`VIAPOINT_SCALE`, interpolated in log(d) between (and held beyond) its DOF counts."""
+    ds = sorted(VIAPOINT_SCALE)
+    return float(np.interp(np.log(n_dofs), np.log(ds), [VIAPOINT_SCALE[d] for d in ds]))
+
+
 def task_scale(task: str, task_obj: Any, shape: str = "uniform") -> np.ndarray:
     """The exploration scale of a task, (D,) [theta units]: what ``sigma_factor`` multiplies.
 
-    Via-point arm: ``pi2_sim.viapoint.recommended_sigma(d)`` for every DOF (``shape`` "uniform"), or shared
+    Via-point arm: :func:`viapoint_scale` (d) for every DOF (``shape`` "uniform"), or shared
     out over the DOFs in proportion to the RMS of each DOF's initial parameters, with the same mean
     ("parameters": a joint that moves twice as far has parameters twice as large and explores twice as
     much).  Dog: 1000 on thigh and calf, 100 on the hip abduction joints (docs/dog.md; one shape).
     """
     if task == "viapoint":
-        from pi2_sim.viapoint import recommended_sigma
-
         rms = np.sqrt(np.mean(np.asarray(task_obj.initial_theta(), dtype=float) ** 2, axis=1))
         if shape == "uniform" or not rms.mean() > 0:
             return np.full(len(rms), recommended_sigma(len(rms)))

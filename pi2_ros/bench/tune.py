@@ -90,7 +90,7 @@ def recommended_block(task: str, section: dict[str, Any]) -> dict[str, Any]:
     """The chosen settings of a tuned.json ``task`` section as a task package's recommended settings
     (``updater -> DOF count or "*" -> run settings``: exploration, sigma, schedule, decay, floor, n_reuse,
     n_updates, algorithm_params), so that a run started with no settings runs what the benchmark reports."""
-    from pi2_sim.tasks import make_task
+    from pi2_ros.tasks import make_task
 
     block: dict[str, Any] = {}
     tables = section["results"].items() if task == "viapoint" else [("*", section["results"])]
