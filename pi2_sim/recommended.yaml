@@ -182,7 +182,17 @@ viapoint:
       n_reuse: 0
       n_updates: 51
       algorithm_params: {cov_rate: 0.01, decay: 1.0}
-    50: {sigma: 10.0}
+    50:
+      exploration: most_active
+      sigma: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0,
+        10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0,
+        10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
+      schedule: linear
+      decay: 0.99
+      floor: 0.5
+      n_reuse: 0
+      n_updates: 51
+      algorithm_params: {cov_rate: 0.01, decay: 0.97}
   cmaes:
     2:
       exploration: most_active
@@ -202,7 +212,17 @@ viapoint:
       n_reuse: 0
       n_updates: 51
       algorithm_params: {}
-    50: {sigma: 10.0}
+    50:
+      exploration: most_active
+      sigma: [0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3,
+        0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3,
+        0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3]
+      schedule: linear
+      decay: 0.99
+      floor: 0.5
+      n_reuse: 0
+      n_updates: 51
+      algorithm_params: {}
   cmaes_sep:
     2:
       exploration: most_active
@@ -222,7 +242,17 @@ viapoint:
       n_reuse: 0
       n_updates: 51
       algorithm_params: {}
-    50: {sigma: 10.0}
+    50:
+      exploration: most_active
+      sigma: [0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9,
+        0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9,
+        0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9]
+      schedule: linear
+      decay: 0.99
+      floor: 0.5
+      n_reuse: 0
+      n_updates: 51
+      algorithm_params: {}
 dog:
   '*':
     '*':
