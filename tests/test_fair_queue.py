@@ -50,6 +50,7 @@ def test_an_executor_answers_the_runs_in_turn_not_first_come_first_served(tmp_pa
     from pi2_msgs.msg import RolloutRequestBatch, RolloutResultBatch
     from pi2_ros.contract import RequestContext, request_batch, request_to_msg
     from pi2_ros.core.task import RolloutRequest
+    from pi2_ros.signing import load_key
     from pi2_ros.tasks import make_task
     from pi2_ros.topics import REQUEST_BATCHES, RESULT_BATCHES, WORK_QOS
 
@@ -58,11 +59,12 @@ def test_an_executor_answers_the_runs_in_turn_not_first_come_first_served(tmp_pa
     ctx = RequestContext(task="viapoint", task_params={"n_dofs": 10}, dmp=task.dmp(), start=task.start,
                          goal=task.goal, executor_id="arm_fair")
     rng = np.random.default_rng(0)
+    key = load_key()  # the test stands for the learners: it holds the run key
 
     def batch(run: str, update: int) -> RolloutRequestBatch:
         eps = rng.normal(size=(cfg.n_steps, cfg.n_dofs, cfg.n_bases))
-        return request_batch([request_to_msg(RolloutRequest(run, update, i, task.initial_theta(), eps), ctx)
-                              for i in range(20)])
+        requests = [RolloutRequest(run, update, i, task.initial_theta(), eps) for i in range(20)]
+        return key.sign(request_batch([request_to_msg(r, ctx) for r in requests]))
 
     node = rclpy.create_node("pi2_test_fair", context=ros_context)
     spin = rclpy.executors.SingleThreadedExecutor(context=ros_context)

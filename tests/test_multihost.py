@@ -188,7 +188,12 @@ def test_training_across_hosts_without_multicast_through_the_discovery_server(ne
         net.start(host, host, node_argv("arm_sim", ["-p", f"executor_id:={host}"]),
                   log_path=tmp_path / f"{host}.log", env={"ROS_DISCOVERY_SERVER": server})
     assert train.wait(300) == 0, train.output()[-4000:]
-    assert net.multicast_dropped() > 0, "no multicast reached the bridge: the test proves nothing"
+    # the bridge does drop multicast: a datagram to the DDS discovery group is counted as dropped
+    probe = ("import socket; "
+             "socket.socket(socket.AF_INET, socket.SOCK_DGRAM).sendto(b'x', ('239.255.0.1', 7400))")
+    before = net.multicast_dropped()
+    assert net.start("exec1", "probe", [sys.executable, "-c", probe]).wait(60) == 0
+    assert net.multicast_dropped() > before, "the bridge let multicast through: the test proves nothing"
     assert set(served(train.output())) == {"exec1", "exec2"}
     import argparse
 
