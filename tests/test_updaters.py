@@ -12,7 +12,6 @@ from pi2_ros.core.executors import SerialExecutor
 from pi2_ros.core.exploration import ExplorationConfig, make_exploration
 from pi2_ros.core.learner import Learner, LearnerConfig, LearnerState
 from pi2_ros.core.updaters import UPDATERS, make_updater
-from pi2_ros.tasks import recommended
 from pi2_sim.viapoint import ViaPointTask
 
 ALL = ["pi2", "reinforce", "gpomdp", "enac", "pi2_cma", "pibb", "cmaes", "cmaes_sep"]
@@ -30,8 +29,10 @@ TEST_RATES = {"reinforce": 0.3, "gpomdp": 0.3, "enac": 1e-3}
 
 
 def recommended_sigma(n_dofs: int) -> float:
-    """The via-point task's exploration scale (its recommended sigma for the updaters but PI2)."""
-    return recommended("viapoint", "gpomdp", n_dofs)["sigma"]
+    """The via-point task's exploration scale (one std, what the benchmark protocol's levels multiply)."""
+    from pi2_ros.bench.protocol import recommended_sigma as scale
+
+    return scale(n_dofs)
 
 
 def _params(algo: str, task: ViaPointTask, sigma: float) -> dict:
