@@ -403,17 +403,16 @@ class HardwareExecutorNode(Node):
         """Ctrl-C / SIGTERM while a roll-out runs: hold first, then stop as usual.
 
         rclpy's own handler shuts the context down at once, after which nothing can be published, so the
-        controller would play the trajectory to its end. This handler (main thread only) sends the hold
-        while the context is still valid, then shuts the context down itself, so that ``rclpy.spin`` returns
-        (run_node's clean stop). It does not raise: Python runs a signal handler between any two bytecodes,
-        also inside rclpy's conversion of a message being taken, where an exception becomes a pybind11
-        error instead of a stop. A second signal while stopping is only logged.
+        controller would play the trajectory to its end. This handler (main thread only) starts a thread that
+        sends the hold while the context is still valid, then shuts the context down, so that ``rclpy.spin``
+        returns (run_node's clean stop). The work is not done in the handler's frame: Python runs a handler
+        between any two bytecodes of the main thread, which spins the node, so it may have interrupted code
+        holding a lock the stop needs (the joint-state buffer's in a state callback, the non-reentrant lock of
+        ``Context.ok()`` in the spin loop): taken there, it deadlocks. Nor does it raise: inside rclpy's
+        conversion of a message being taken an exception becomes a pybind11 error instead of a stop. A
+        second signal while stopping is only logged.
         """
-        def handler(signum: int, _frame: object) -> None:
-            if self._stopping:
-                self.get_logger().warning(f"signal {signum} while stopping: ignored")
-                return
-            self._stopping = True
+        def stop(signum: int) -> None:
             if self._busy:
                 self.abort(f"executor stopped by signal {signum}")
                 # The process ends right after this: its DDS writer must not go before the controller has
@@ -422,6 +421,14 @@ class HardwareExecutorNode(Node):
                     self.get_logger().error("the hold trajectory was not acknowledged within 1 s")
             self.get_logger().info(f"stopping on signal {signum}")
             self.context.try_shutdown()
+
+        def handler(signum: int, _frame: object) -> None:
+            if self._stopping:
+                threading.Thread(target=lambda: self.get_logger().warning(
+                    f"signal {signum} while stopping: ignored"), daemon=True).start()
+                return
+            self._stopping = True
+            threading.Thread(target=stop, args=(signum,), name="stop_on_signal", daemon=True).start()
 
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, handler)
