@@ -38,8 +38,6 @@ def _graph(package: str) -> dict[str, set[str]]:
     return {m: {i for i in _imports(p) if i in modules and i != m} for m, p in modules.items()}
 
 
-@pytest.mark.xfail(strict=True, reason="known defect: pi2_ros.bench.dog and .viapoint import pi2_sim "
-                   "inside functions; they must reach the tasks through the registry")
 def test_pi2_ros_imports_nothing_from_pi2_sim():
     offenders = sorted((m, i) for p in (REPO / "pi2_ros").rglob("*.py")
                        for m in [_module(p)] for i in _imports(p) if i.split(".")[0] == "pi2_sim")
@@ -47,9 +45,7 @@ def test_pi2_ros_imports_nothing_from_pi2_sim():
 
 
 @pytest.mark.parametrize("package", [
-    pytest.param("pi2_ros", marks=pytest.mark.xfail(
-        strict=True, reason="known defect: a circle through imports made inside functions (module-level "
-                            "imports have none)")),
+    "pi2_ros",
     "pi2_sim",
 ])
 def test_no_import_circle(package):

@@ -90,7 +90,7 @@ def test_bench_reads_the_tuned_settings_and_reports_with_intervals(tmp_path):
     assert c["verdict"] in ("pi2 lower", "pibb lower", "no difference measured")
     assert set(data["speed"]["2"]["per_algo"]) == {"pi2", "pibb"}
     assert (tmp_path / "viapoint_learning_curves_2dof.png").stat().st_size > 0
-    assert (tmp_path / "viapoint_paths.png").stat().st_size > 0
+    assert (tmp_path / "viapoint_paths_2dof.png").stat().st_size > 0
     # entries run separately and merged compare as if run together
     for i, e in enumerate(data["entries"]):
         (tmp_path / f"part{i}.json").write_text(json.dumps({**data, "entries": [e]}))

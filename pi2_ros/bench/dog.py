@@ -31,13 +31,11 @@ import numpy as np
 
 from pi2_ros.bench import protocol
 from pi2_ros.bench.paired import mean_interval, paired_difference
+from pi2_ros.tasks import make_task
 
-__all__ = ["DEFAULTS", "ProtocolRunner", "add_arguments", "job", "realtime_factor", "run", "run_job",
+__all__ = ["ProtocolRunner", "add_arguments", "job", "realtime_factor", "run", "run_job",
            "run_one_of", "summarise", "trials_to_fraction"]
 
-#: The dog's exploration scale (docs/dog.md): std on thigh and calf, on the hip abduction joints [theta
-#: units]; what the protocol's ``sigma_factor`` multiplies.
-DEFAULTS: dict[str, Any] = {"sigma": 1000.0, "hip_sigma": 100.0}
 LANDING_KEYS = ("touchdown_x", "touchdown_nose_x", "hind_touchdown_x", "feet_first", "min_up_z",
                 "trunk_contact", "floor_contact", "beyond", "upright", "across", "nose_x", "min_x")
 
@@ -79,9 +77,7 @@ def job(algo: str, seed: int, setting: dict[str, Any], mirror: bool = True, tria
     """A picklable run description (as :func:`pi2_ros.bench.viapoint.job`): updater, seed, setting, and the
     run they define (``config``: the RunConfig as a dict), with or without the mirror coupling."""
     if task is None:
-        from pi2_sim.dog import DogTask
-
-        task = DogTask()
+        task = make_task("dog")
     coupling = task.exploration_couplings()["mirror"] if mirror else None
     cfg = protocol.run_config("dog", {}, algo, setting, seed, task, coupling=coupling, budget=trials)
     return {"algo": algo, "dofs": 0, "seed": int(seed), "setting": setting, "mirror": mirror,
@@ -115,10 +111,8 @@ def run_job(spec: dict[str, Any], executor: Any, task: Any) -> dict[str, Any]:
 def run_one_of(options: dict[str, Any], seed: int, executor: Any, task: Any) -> dict[str, Any]:
     """The run of parsed ``pi2 bench dog`` options (a JSON object: the first ``--algo``, its tuned setting,
     ``--mirror``, ``--trials``) for one seed, on ``executor`` (a ``--ros-executors`` run: bench/farm.py)."""
-    from pi2_ros.bench.viapoint import chosen_setting, load_tuned
-
     algo = options["algo"][0] if options["algo"] != ["all"] else "pi2"
-    setting = chosen_setting(load_tuned(Path(options["tuned"]), "dog"), algo)
+    setting = protocol.chosen_setting(protocol.load_tuned(Path(options["tuned"]), "dog"), algo)
     return run_job(job(algo, seed, setting, options["mirror"], options["trials"], task), executor, task)
 
 
@@ -130,10 +124,10 @@ class ProtocolRunner:
         from functools import partial
 
         from pi2_ros.core.executors import PoolExecutor, SerialExecutor
-        from pi2_sim.dog import DogTask
 
-        self.task = DogTask()  # the learner's copy: DMP, basis, R (roll-outs run in the executor's scenes)
-        self.executor = (PoolExecutor(partial(DogTask), n_workers=min(workers, 2)) if workers > 1
+        # the learner's copy: DMP, basis, R (roll-outs run in the executor's scenes)
+        self.task = make_task("dog")
+        self.executor = (PoolExecutor(partial(make_task, "dog"), n_workers=min(workers, 2)) if workers > 1
                          else SerialExecutor(self.task))
 
     def run_jobs(self, jobs: list[dict[str, Any]], quiet: bool = True) -> list[dict[str, Any]]:
@@ -153,9 +147,7 @@ class ProtocolRunner:
 
 def realtime_factor(n: int = 5) -> dict[str, float]:
     """Wall time of a noiseless 2 s dog roll-out in this process (one core), and real time / wall time."""
-    from pi2_sim.dog import DURATION_S, DogTask
-
-    task = DogTask()
+    task = make_task("dog")
     theta = task.initial_theta()
     task.simulate(theta)  # builds the scene
     walls = []
@@ -165,8 +157,8 @@ def realtime_factor(n: int = 5) -> dict[str, float]:
         walls.append(time.perf_counter() - t0)
     task.close()
     med = float(np.median(walls))
-    return {"rollout_s": DURATION_S, "wall_median_s": med, "wall_min_s": float(np.min(walls)),
-            "realtime_factor": DURATION_S / med, "n": n}
+    return {"rollout_s": task.rollout_duration, "wall_median_s": med, "wall_min_s": float(np.min(walls)),
+            "realtime_factor": task.rollout_duration / med, "n": n}
 
 
 def _landing(e: dict[str, Any], demo: dict[str, Any]) -> dict[str, Any]:
@@ -265,18 +257,16 @@ def _print(summary: dict[str, Any]) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the benchmark; print and (with --json) write the summary. 2 on bad options."""
     from pi2_ros.bench.farm import from_arguments
-    from pi2_ros.bench.viapoint import _algos, chosen_setting, load_tuned
-    from pi2_sim.dog import DogTask
 
     try:
-        tuned = load_tuned(args.tuned, "dog")
-        algos = [a for a in _algos(list(args.algo)) if a not in protocol.DOG_EXCLUDED]
+        tuned = protocol.load_tuned(args.tuned, "dog")
+        algos = [a for a in protocol.updater_names(list(args.algo)) if a not in protocol.DOG_EXCLUDED]
         seeds = list(range(args.first_seed, args.first_seed + args.seeds))
         if len(seeds) < 2 or args.trials < protocol.ROLLOUTS:
             raise ValueError(f"need --seeds >= 2 (an interval needs two), --trials >= {protocol.ROLLOUTS}")
         protocol.check_seeds("dog", seeds)
-        task = DogTask()
-        jobs = [job(a, s, chosen_setting(tuned, a), args.mirror, args.trials, task)
+        task = make_task("dog")
+        jobs = [job(a, s, protocol.chosen_setting(tuned, a), args.mirror, args.trials, task)
                 for a in algos for s in seeds]
         task.close()
     except ValueError as exc:

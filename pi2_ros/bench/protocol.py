@@ -27,25 +27,31 @@ A setting is plain data (JSON): ``{"noise", "sigma_factor", "schedule", "decay",
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 __all__ = [
     "BUDGET",
+    "DOG_SCALE",
     "EVALUATION_SEEDS",
     "GRID_SIZE",
     "OWN_EXPLORATION",
     "TUNING_SEEDS",
     "check_seeds",
     "choose",
+    "chosen_setting",
     "finalists",
     "grid",
+    "load_tuned",
     "n_updates",
     "run_config",
     "runs_per_updater",
     "task_scale",
+    "updater_names",
 ]
 
 #: Seeds of the tuning runs and of the reported runs, per task.
@@ -56,6 +62,11 @@ BUDGET: dict[str, int] = {"viapoint": 10 + 99 * 5, "dog": 100}
 ROLLOUTS = 10
 #: Settings per updater in the tuning grid (the same for every updater: the same tuning budget).
 GRID_SIZE: dict[str, int] = {"viapoint": 12, "dog": 4}
+#: The dog's exploration scale (docs/dog.md): std on thigh and calf, on the hip abduction joints [theta
+#: units]; what ``sigma_factor`` multiplies.
+DOG_SCALE: dict[str, float] = {"sigma": 1000.0, "hip_sigma": 100.0}
+#: Order of the updaters in tables and legends (others follow alphabetically).
+ORDER = ("pi2", "reinforce", "gpomdp", "enac", "pi2_cma", "pibb", "cmaes", "cmaes_sep")
 #: Settings of the grid that go on from the first tuning seed to the others.
 FINALISTS: dict[str, int] = {"viapoint": 4, "dog": 2}
 #: Updaters that sample their own noise (sigma is their sigma0; the run's exploration model is unused).
@@ -200,10 +211,39 @@ def task_scale(task: str, task_obj: Any, shape: str = "uniform") -> np.ndarray:
             raise ValueError(f"unknown exploration shape {shape!r}; choose from {SHAPES}")
         return recommended_sigma(len(rms)) * rms / rms.mean()
     if task == "dog":
-        from pi2_ros.bench.dog import DEFAULTS
-
-        return np.tile([DEFAULTS["hip_sigma"], DEFAULTS["sigma"], DEFAULTS["sigma"]], 4)
+        return np.tile([DOG_SCALE["hip_sigma"], DOG_SCALE["sigma"], DOG_SCALE["sigma"]], 4)
     raise ValueError(f"no exploration scale for task {task!r}")
+
+
+def updater_names(names: list[str]) -> list[str]:
+    """The registered updaters ``names`` (``["all"]``: every one) in :data:`ORDER`; ValueError naming the
+    unknown ones."""
+    from pi2_ros.core.updaters import UPDATERS
+
+    if names == ["all"]:
+        names = list(UPDATERS)
+    unknown = [n for n in names if n not in UPDATERS]
+    if unknown:
+        raise ValueError(f"unknown --algo {unknown}; registered: {', '.join(sorted(UPDATERS))}")
+    return sorted(names, key=lambda a: (ORDER.index(a) if a in ORDER else len(ORDER), a))
+
+
+def load_tuned(path: Path, task: str) -> dict[str, Any]:
+    """The ``task`` section of a ``pi2 bench tune`` file; ValueError naming the file if unusable."""
+    try:
+        data = json.loads(Path(path).read_text())
+        return data[task]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"{path}: no {task} settings ({exc}); run `pi2 bench tune --task {task}`") from None
+
+
+def chosen_setting(tuned: dict[str, Any], algo: str, n_dofs: int | None = None) -> dict[str, Any]:
+    """The setting the tuning chose for ``algo`` (at ``n_dofs`` on the arm)."""
+    table = tuned["results"] if n_dofs is None else tuned["results"].get(str(n_dofs), {})
+    if algo not in table:
+        where = "" if n_dofs is None else f" at {n_dofs} DOF"
+        raise ValueError(f"the tuned settings have no {algo}{where}; run `pi2 bench tune` for it")
+    return table[algo]["chosen"]
 
 
 def n_updates(task: str, reuse: int, budget: int | None = None) -> int:

@@ -142,7 +142,7 @@ def _write(path: Path, task: str, section: dict[str, Any]) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the tuning; 0 on success, 2 on bad options.  The file is rewritten after every updater."""
     try:
-        algos = viapoint._algos(list(args.algo))
+        algos = protocol.updater_names(list(args.algo))
         if args.task == "dog":
             algos = [a for a in algos if a not in protocol.DOG_EXCLUDED]
     except ValueError as exc:

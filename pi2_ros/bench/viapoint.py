@@ -36,7 +36,6 @@ __all__ = [
     "budget",
     "evaluation_jobs",
     "job",
-    "load_tuned",
     "make_jobs",
     "rollouts_to_reach",
     "run",
@@ -54,8 +53,6 @@ PAPER: dict[str, dict[int, tuple[float, float]]] = {
     "enac": {2: (113000, 10000), 10: (48000, 8000), 50: (22000, 2000)},
 }
 
-#: Order of the rows in tables and legends (others follow alphabetically).
-ORDER = ("pi2", "reinforce", "gpomdp", "enac", "pi2_cma", "pibb", "cmaes", "cmaes_sep")
 #: Speed threshold: this x the best final mean cost of any updater at the DOF count.
 SPEED_FACTOR = 1.05
 DEFAULT_TUNED = Path("docs/benchmarks/tuned.json")
@@ -89,24 +86,6 @@ def task_params(n_dofs: int) -> dict[str, Any]:
     return {"n_dofs": int(n_dofs)}
 
 
-def load_tuned(path: Path, task: str) -> dict[str, Any]:
-    """The ``task`` section of a ``pi2 bench tune`` file; ValueError naming the file if unusable."""
-    try:
-        data = json.loads(Path(path).read_text())
-        return data[task]
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise ValueError(f"{path}: no {task} settings ({exc}); run `pi2 bench tune --task {task}`") from None
-
-
-def chosen_setting(tuned: dict[str, Any], algo: str, n_dofs: int | None = None) -> dict[str, Any]:
-    """The setting the tuning chose for ``algo`` (at ``n_dofs`` on the arm)."""
-    table = tuned["results"] if n_dofs is None else tuned["results"].get(str(n_dofs), {})
-    if algo not in table:
-        where = "" if n_dofs is None else f" at {n_dofs} DOF"
-        raise ValueError(f"the tuned settings have no {algo}{where}; run `pi2 bench tune` for it")
-    return table[algo]["chosen"]
-
-
 def rollouts_to_reach(curve_rollouts: list[int] | np.ndarray, curve: np.ndarray, target: float) -> int | None:
     """Roll-outs executed when the learning curve first reaches ``target`` (cost <= target), None if never.
 
@@ -115,17 +94,6 @@ def rollouts_to_reach(curve_rollouts: list[int] | np.ndarray, curve: np.ndarray,
     # Relative 1e-12: a curve's own final value must count as reached despite summation-order rounding.
     hit = np.flatnonzero(np.asarray(curve, dtype=float) <= target + 1e-12 * abs(target))
     return None if hit.size == 0 else int(np.asarray(curve_rollouts)[hit[0]])
-
-
-def _algos(names: list[str], tuned: dict[str, Any] | None = None) -> list[str]:
-    from pi2_ros.core.updaters import UPDATERS
-
-    if names == ["all"]:
-        names = list(UPDATERS)
-    unknown = [n for n in names if n not in UPDATERS]
-    if unknown:
-        raise ValueError(f"unknown --algo {unknown}; registered: {', '.join(sorted(UPDATERS))}")
-    return sorted(names, key=lambda a: (ORDER.index(a) if a in ORDER else len(ORDER), a))
 
 
 def job(algo: str, n_dofs: int, seed: int, setting: dict[str, Any], paths: bool = False,
@@ -153,7 +121,7 @@ def evaluation_jobs(tuned: dict[str, Any], algos: list[str], dofs: list[int], se
 
     protocol.check_seeds("viapoint", seeds)
     tasks = {d: make_task("viapoint", task_params(d)) for d in dofs}
-    return [job(a, d, s, chosen_setting(tuned, a, d), paths=(s == seeds[0]), budget=budget(updates),
+    return [job(a, d, s, protocol.chosen_setting(tuned, a, d), paths=(s == seeds[0]), budget=budget(updates),
                 task=tasks[d]) for a in algos for d in dofs for s in seeds]
 
 
@@ -161,8 +129,8 @@ def make_jobs(args: argparse.Namespace, algos: list[str]) -> list[dict[str, Any]
     """The evaluation jobs of parsed ``pi2 bench viapoint`` options (``--tuned``, ``--dofs``, ``--seeds``,
     ``--first-seed``, ``--updates``)."""
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
-    return evaluation_jobs(load_tuned(args.tuned, "viapoint"), _algos(list(algos)), list(args.dofs), seeds,
-                           args.updates)
+    tuned = protocol.load_tuned(args.tuned, "viapoint")
+    return evaluation_jobs(tuned, protocol.updater_names(list(algos)), list(args.dofs), seeds, args.updates)
 
 
 def run_one(spec: dict[str, Any], executor: Any = None, task: Any = None) -> dict[str, Any]:
@@ -191,11 +159,8 @@ def run_one(spec: dict[str, Any], executor: Any = None, task: Any = None) -> dic
         "final_terms": task.cost_breakdown(learner.theta),
     }
     if spec.get("paths"):
-        n = task.dmp_config.n_steps
         out["initial_terms"] = task.cost_breakdown(task.initial_theta())
-        shape = (n, *learner.theta.shape)
-        out["path_initial"] = task.simulate(np.broadcast_to(task.initial_theta(), shape)).y.tolist()
-        out["path_final"] = task.simulate(np.broadcast_to(learner.theta, shape)).y.tolist()
+        out["theta_final"] = learner.theta.tolist()  # drawn by the task's render hook (_plot)
     return out
 
 
@@ -259,7 +224,7 @@ def summarise(jobs: list[dict[str, Any]], outs: list[dict[str, Any]]) -> dict[st
             "rollouts": int(runs[0][1]["rollouts"]), "curve_rollouts": runs[0][1]["curve_rollouts"],
             "curves": curves.tolist(), "initial_cost": float(curves[0, 0]),
             "paper": None if paper is None else {"mean": paper[0], "std": paper[1]},
-            "_paths": (first["path_initial"], first["path_final"]),
+            "_theta_final": first["theta_final"], "_task_params": runs[0][0]["config"]["task_params"],
         })
     return compare(entries)
 
@@ -338,7 +303,7 @@ def _plot(entries: list[dict[str, Any]], out: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from pi2_sim.viapoint import ViaPointConfig, end_effector, joint_positions
+    from pi2_ros.tasks import make_task, task_spec
 
     out.mkdir(parents=True, exist_ok=True)
     written = []
@@ -351,33 +316,19 @@ def _plot(entries: list[dict[str, Any]], out: Path) -> list[Path]:
         fig.savefig(path, dpi=110)
         plt.close(fig)
         written.append(path)
-    cfg = ViaPointConfig()
-    via_index = round(cfg.via_time / cfg.dt)
-    fig, axes = plt.subplots(1, len(dofs), figsize=(4.2 * len(dofs), 4.2), squeeze=False)
-    for ax, d in zip(axes[0], dofs, strict=True):
-        same = [e for e in entries if e["dofs"] == d]
-        lead = next((e for e in same if e["algo"] == "pi2"), same[0])
-        y0, y1 = np.array(lead["_paths"][0]), np.array(lead["_paths"][1])
-        for i in range(0, len(y1), max(1, len(y1) // 10)):
-            pts = joint_positions(y1[i])
-            ax.plot(pts[:, 0], pts[:, 1], color="0.7", lw=0.8)
-        ee0 = end_effector(y0)
-        ax.plot(ee0[:, 0], ee0[:, 1], "k--", label="initial")
+    # The movements, drawn by the task's own render hook (the registry's, as pi2 report draws them): the
+    # initial policy dashed, each updater's final policy of the first seed, PI2's arm drawn last.
+    spec = task_spec("viapoint")
+    for d in dofs:
+        same = sorted((e for e in entries if e["dofs"] == d and "_theta_final" in e),
+                      key=lambda e: e["algo"] == "pi2")
+        if not same:  # entries read back from JSON (--merge) carry no policies
+            continue
+        task = make_task("viapoint", same[0]["_task_params"])
+        thetas = {"initial": task.initial_theta()}
         for e in same:
-            ee1 = end_effector(np.array(e["_paths"][1]))
-            (line,) = ax.plot(ee1[:, 0], ee1[:, 1], "-", label=f"{e['algo'].upper()} (seed {e['seeds'][0]})")
-            ax.plot(*ee1[via_index], "o", color=line.get_color(), ms=3)
-        ax.plot(*cfg.via_point, "r*", ms=12, label="via-point G")
-        ax.set_aspect("equal")
-        ax.set_xlim(-0.1, 1.1)
-        ax.set_ylim(-0.1, 1.0)
-        ax.set_title(f"{d}-DOF end-effector path ({lead['algo'].upper()} arm)")
-        ax.legend(fontsize=6, loc="lower left")
-    fig.tight_layout()
-    path = out / "viapoint_paths.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    written.append(path)
+            thetas[f"{e['algo'].upper()} (seed {e['seeds'][0]})"] = np.array(e["_theta_final"])
+        written += spec.render_movement(task, thetas, out / f"viapoint_paths_{d}dof")
     return written
 
 
@@ -414,8 +365,8 @@ def run(args: argparse.Namespace) -> int:
     if args.merge:
         return _merge(args)
     try:
-        tuned = load_tuned(args.tuned, "viapoint")
-        algos = _algos(list(args.algo))
+        tuned = protocol.load_tuned(args.tuned, "viapoint")
+        algos = protocol.updater_names(list(args.algo))
         if args.seeds < 2 or any(d < 1 for d in args.dofs) or args.first_seed < 0:
             raise ValueError("need --seeds >= 2 (an interval needs two runs), --dofs >= 1, --first-seed >= 0")
         if args.updates < 1:
