@@ -10,6 +10,7 @@ learner refuses the result and reissues the roll-out. The contract is documented
 from __future__ import annotations
 
 import array
+import copy
 import json
 import math
 from collections.abc import Callable, Sequence
@@ -29,6 +30,7 @@ __all__ = [
     "MAX_DOFS",
     "MAX_STEPS",
     "ContractError",
+    "DmpDefinitions",
     "RequestContext",
     "accept_request",
     "batch_bounds",
@@ -240,12 +242,6 @@ def dmp_to_msg(dmp: DMP, start: np.ndarray, goal: np.ndarray) -> msg.DmpDefiniti
     )
 
 
-# Every request of a run carries the same DMP definition: executors rebuild it once, not per roll-out (the
-# DMP's bases cost more than the roll-out's own integration for a small arm). Entries are validated ones.
-_DMP_CACHE: dict[tuple[Any, ...], tuple[DMP, np.ndarray, np.ndarray]] = {}
-_DMP_CACHE_SIZE = 16
-
-
 def _dmp_key(m: msg.DmpDefinition) -> tuple[Any, ...]:
     return (int(m.n_dofs), int(m.n_bases), float(m.duration), float(m.dt), float(m.alpha_z), float(m.beta_z),
             float(m.alpha_x), float(m.tau), bool(m.amplitude_scaling),
@@ -253,19 +249,72 @@ def _dmp_key(m: msg.DmpDefinition) -> tuple[Any, ...]:
 
 
 def dmp_from_msg(m: msg.DmpDefinition) -> tuple[DMP, np.ndarray, np.ndarray]:
-    """Rebuild (dmp, start, goal) from a DmpDefinition, checking sizes and values.
+    """Rebuild (dmp, start, goal) from a DmpDefinition, checking bounds, sizes and values.
 
-    Equal definitions give the same (read-only) objects: they are built and checked once per process.
+    Raises:
+        ContractError: what is wrong with the definition.
     """
     dmp_bounds(m)
-    key = _dmp_key(m)
-    found = _DMP_CACHE.get(key)
-    if found is None:
-        found = _dmp_from_msg(m)
-        if len(_DMP_CACHE) >= _DMP_CACHE_SIZE:
-            _DMP_CACHE.clear()
-        _DMP_CACHE[key] = found
-    return found
+    return _dmp_from_msg(m)
+
+
+class DmpDefinitions:
+    """The DMP definitions one endpoint has converted, kept by value so that each is converted once.
+
+    Every request of a run carries the same DMP definition: an executor would otherwise rebuild and check
+    the DMP per roll-out (its bases cost more than a small arm's integration), and a learner convert its
+    arrays per request. One object per endpoint (the learner's executor pool, an executor's request
+    endpoint), passed to :func:`request_to_msg`, :func:`request_from_msg` and :func:`accept_request`; at most
+    ``size`` definitions of each kind are kept (the oldest goes first).
+    """
+
+    def __init__(self, size: int = 16) -> None:
+        self.size = size
+        self._built: dict[tuple[Any, ...], tuple[DMP, np.ndarray, np.ndarray]] = {}
+        self._matched: dict[tuple[Any, ...], Task] = {}
+        self._sent: tuple[DMP, bytes, bytes, msg.DmpDefinition] | None = None
+
+    def _keep(self, table: dict, key: Any, value: Any) -> None:
+        if len(table) >= self.size:
+            del table[next(iter(table))]
+        table[key] = value
+
+    def from_msg(self, m: msg.DmpDefinition) -> tuple[DMP, np.ndarray, np.ndarray]:
+        """:func:`dmp_from_msg`; equal definitions give the same (read-only) objects."""
+        dmp_bounds(m)
+        key = _dmp_key(m)
+        found = self._built.get(key)
+        if found is None:
+            found = _dmp_from_msg(m)
+            self._keep(self._built, key, found)
+        return found
+
+    def to_msg(self, context: RequestContext) -> msg.DmpDefinition:
+        """The context's DmpDefinition, its arrays converted once per definition; each message gets its own
+        copy (a caller may change one message without touching the others)."""
+        start = np.asarray(context.start, dtype=float).tobytes()
+        goal = np.asarray(context.goal, dtype=float).tobytes()
+        sent = self._sent
+        if sent is None or sent[0] is not context.dmp or sent[1] != start or sent[2] != goal:
+            built = dmp_to_msg(context.dmp, context.start, context.goal)
+            sent = self._sent = (context.dmp, start, goal, built)
+        return _copy_dmp_msg(sent[3])
+
+    def check_matches_task(self, task: Task, context: RequestContext, m: msg.DmpDefinition) -> None:
+        """:func:`check_matches_task`, once per (task name, task parameters, definition ``m``) and task."""
+        key = (context.task, json.dumps(context.task_params, sort_keys=True), _dmp_key(m))
+        if self._matched.get(key) is task:
+            return
+        check_matches_task(task, context)
+        self._keep(self._matched, key, task)
+
+
+def _copy_dmp_msg(m: msg.DmpDefinition) -> msg.DmpDefinition:
+    return msg.DmpDefinition(
+        n_dofs=m.n_dofs, n_bases=m.n_bases, duration=m.duration, dt=m.dt, start=array.array("d", m.start),
+        goal=array.array("d", m.goal), fit_amplitude=array.array("d", m.fit_amplitude), alpha_z=m.alpha_z,
+        beta_z=m.beta_z, alpha_x=m.alpha_x, tau=m.tau, amplitude_scaling=m.amplitude_scaling,
+    )
 
 
 def _dmp_from_msg(m: msg.DmpDefinition) -> tuple[DMP, np.ndarray, np.ndarray]:
@@ -298,25 +347,6 @@ def _dmp_from_msg(m: msg.DmpDefinition) -> tuple[DMP, np.ndarray, np.ndarray]:
     return dmp, arrays["start"], arrays["goal"]
 
 
-_dmp_msg_memo: list[Any] = []  # [dmp, start bytes, goal bytes, DmpDefinition] of the last request built
-
-
-def _dmp_msg(context: RequestContext) -> msg.DmpDefinition:
-    """The context's DmpDefinition; its arrays are converted once per run (every request carries the same
-    definition), each message gets its own copy (a caller may change one message without touching others)."""
-    start = np.asarray(context.start, dtype=float).tobytes()
-    goal = np.asarray(context.goal, dtype=float).tobytes()
-    memo = _dmp_msg_memo
-    if not memo or memo[0] is not context.dmp or memo[1] != start or memo[2] != goal:
-        memo[:] = [context.dmp, start, goal, dmp_to_msg(context.dmp, context.start, context.goal)]
-    m = memo[3]
-    return msg.DmpDefinition(
-        n_dofs=m.n_dofs, n_bases=m.n_bases, duration=m.duration, dt=m.dt, start=array.array("d", m.start),
-        goal=array.array("d", m.goal), fit_amplitude=array.array("d", m.fit_amplitude), alpha_z=m.alpha_z,
-        beta_z=m.beta_z, alpha_x=m.alpha_x, tau=m.tau, amplitude_scaling=m.amplitude_scaling,
-    )
-
-
 def _basis_form(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The noise block (S, n_dofs, n_bases) as the message carries it: (S * n_dofs values, S basis indices)
     when each segment's noise sits on one basis function shared by every DOF (the paper's most-active-basis
@@ -330,8 +360,10 @@ def _basis_form(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return values[np.arange(values.shape[0]), :, basis].reshape(-1), basis
 
 
-def request_to_msg(request: RolloutRequest, context: RequestContext) -> msg.RolloutRequest:
-    """Build the RolloutRequest message for ``request``: theta flat, noise in piecewise-constant form."""
+def request_to_msg(request: RolloutRequest, context: RequestContext,
+                   definitions: DmpDefinitions | None = None) -> msg.RolloutRequest:
+    """Build the RolloutRequest message for ``request``: theta flat, noise in piecewise-constant form.
+    ``definitions``: the sender's converted DMP definitions (none: the definition is converted anew)."""
     theta = np.asarray(request.theta, dtype=float)
     eps = np.asarray(request.eps, dtype=float)
     if request.evaluation or not np.any(eps):
@@ -352,7 +384,7 @@ def request_to_msg(request: RolloutRequest, context: RequestContext) -> msg.Roll
         task_params=json.dumps(context.task_params, sort_keys=True),
         has_seed=request.seed is not None,
         seed=int(request.seed) if request.seed is not None else 0,
-        dmp=_dmp_msg(context),
+        dmp=(definitions or DmpDefinitions(1)).to_msg(context),
         theta=_f64(theta),
         noise_start_steps=_u32(starts),
         noise=_f64(flat),
@@ -361,37 +393,51 @@ def request_to_msg(request: RolloutRequest, context: RequestContext) -> msg.Roll
     )
 
 
-def request_batch(requests: list[msg.RolloutRequest]) -> msg.RolloutRequestBatch:
-    """One RolloutRequestBatch of ``requests``. The first request's theta and DmpDefinition go into the batch,
-    once, and out of every request that has the same (all of them, when they come from one update): a 50-DOF
-    request shrinks from 11 KB to 6 KB. The request messages are changed in place."""
-    if not requests:
-        return msg.RolloutRequestBatch(contract_version=CONTRACT_VERSION)
-    theta, dmp = requests[0].theta, requests[0].dmp
-    for r in requests:
-        if r.theta is theta or r.theta == theta:
-            r.theta = array.array("d")
-        if r.dmp is dmp or r.dmp == dmp:
-            r.dmp = msg.DmpDefinition()
-    return msg.RolloutRequestBatch(contract_version=CONTRACT_VERSION, theta=theta, dmp=dmp, requests=requests)
-
-
-def batch_requests(batch: msg.RolloutRequestBatch) -> list[msg.RolloutRequest]:
-    """The complete requests of a batch: a request with an empty theta takes the batch's, one whose dmp has
-    n_dofs = 0 takes the batch's (the inverse of :func:`request_batch`; changes the requests in place). A
-    request left without either is refused by :func:`request_from_msg`, with the reason."""
-    out = []
-    for r in batch.requests:
-        if len(r.theta) == 0 and len(batch.theta):
-            r.theta = batch.theta
-        if r.dmp.n_dofs == 0 and batch.dmp.n_dofs:
-            r.dmp = batch.dmp
-        out.append(r)
+def _with(m: msg.RolloutRequest, **fields: Any) -> msg.RolloutRequest:
+    """A shallow copy of ``m`` with ``fields`` replaced (the arrays it keeps are shared, not copied)."""
+    out = copy.copy(m)
+    for name, value in fields.items():
+        setattr(out, name, value)
     return out
 
 
-def request_from_msg(m: msg.RolloutRequest) -> tuple[RolloutRequest, RequestContext]:
-    """Validate a RolloutRequest message and turn it into core objects.
+def request_batch(requests: list[msg.RolloutRequest]) -> msg.RolloutRequestBatch:
+    """One RolloutRequestBatch of ``requests``. The first request's theta and DmpDefinition go into the batch,
+    once, and out of the batch's copy of every request that has the same (all of them, when they come from
+    one update): a 50-DOF request shrinks from 11 KB to 6 KB. ``requests`` are left as they are."""
+    if not requests:
+        return msg.RolloutRequestBatch(contract_version=CONTRACT_VERSION)
+    theta, dmp = requests[0].theta, requests[0].dmp
+    packed = []
+    for r in requests:
+        shared: dict[str, Any] = {}
+        if r.theta is theta or r.theta == theta:
+            shared["theta"] = array.array("d")
+        if r.dmp is dmp or r.dmp == dmp:
+            shared["dmp"] = msg.DmpDefinition()
+        packed.append(_with(r, **shared))
+    return msg.RolloutRequestBatch(contract_version=CONTRACT_VERSION, theta=theta, dmp=dmp, requests=packed)
+
+
+def batch_requests(batch: msg.RolloutRequestBatch) -> list[msg.RolloutRequest]:
+    """The complete requests of a batch (the inverse of :func:`request_batch`; ``batch`` is left as it is):
+    a request with an empty theta takes the batch's, one whose dmp has n_dofs = 0 takes the batch's. A
+    request left without either is refused by :func:`request_from_msg`, with the reason."""
+    out = []
+    for r in batch.requests:
+        shared: dict[str, Any] = {}
+        if len(r.theta) == 0 and len(batch.theta):
+            shared["theta"] = batch.theta
+        if r.dmp.n_dofs == 0 and batch.dmp.n_dofs:
+            shared["dmp"] = batch.dmp
+        out.append(_with(r, **shared) if shared else r)
+    return out
+
+
+def request_from_msg(m: msg.RolloutRequest,
+                     definitions: DmpDefinitions | None = None) -> tuple[RolloutRequest, RequestContext]:
+    """Validate a RolloutRequest message and turn it into core objects. ``definitions``: the receiver's
+    converted DMP definitions (none: the definition is rebuilt and checked anew).
 
     Raises:
         ContractError: wrong contract version, sizes that do not match the DMP definition, non-finite
@@ -401,7 +447,7 @@ def request_from_msg(m: msg.RolloutRequest) -> tuple[RolloutRequest, RequestCont
     request_bounds(m)
     where = f"RolloutRequest (run {m.run_id!r}, update {m.update}, roll-out {m.rollout})"
     try:
-        dmp, start, goal = dmp_from_msg(m.dmp)
+        dmp, start, goal = dmp_from_msg(m.dmp) if definitions is None else definitions.from_msg(m.dmp)
     except ContractError as exc:
         raise ContractError(f"{where}: {exc}") from exc
     n_dofs, n_bases, n_steps = dmp.config.n_dofs, dmp.config.n_bases, dmp.config.n_steps
@@ -456,24 +502,13 @@ def request_from_msg(m: msg.RolloutRequest) -> tuple[RolloutRequest, RequestCont
     return request, context
 
 
-# (task, dmp) pairs checked already; the objects are kept so that their ids stay theirs.
-_MATCHED: dict[tuple[int, int, bytes, bytes], tuple[Task, DMP]] = {}
-
-
 def check_matches_task(task: Task, context: RequestContext) -> None:
     """The request's DMP must be the one the executor's task integrates and scores, or its costs would mean
-    nothing. Resolved values are compared (a task's config may leave beta_z/alpha_x/tau to their defaults)."""
-    key = (id(task), id(context.dmp), np.asarray(context.start, dtype=float).tobytes(),
-           np.asarray(context.goal, dtype=float).tobytes())
-    if key in _MATCHED:
-        return
-    _check_matches_task(task, context)
-    if len(_MATCHED) >= _DMP_CACHE_SIZE:
-        _MATCHED.clear()
-    _MATCHED[key] = (task, context.dmp)
+    nothing. Resolved values are compared (a task's config may leave beta_z/alpha_x/tau to their defaults).
 
-
-def _check_matches_task(task: Task, context: RequestContext) -> None:
+    Raises:
+        ContractError: the first field that differs.
+    """
     a, b = dmp_to_msg(task.dmp(), task.start, task.goal), dmp_to_msg(context.dmp, context.start, context.goal)
     for name in ("n_dofs", "n_bases", "duration", "dt", "alpha_z", "beta_z", "alpha_x", "tau"):
         if getattr(a, name) != getattr(b, name):
@@ -488,23 +523,28 @@ def _check_matches_task(task: Task, context: RequestContext) -> None:
 
 
 def accept_request(
-    m: msg.RolloutRequest, tasks: Sequence[str], task_for: Callable[[str, dict[str, Any]], Task]
+    m: msg.RolloutRequest, tasks: Sequence[str], task_for: Callable[[str, dict[str, Any]], Task],
+    definitions: DmpDefinitions | None = None,
 ) -> tuple[RolloutRequest, RequestContext, Task]:
     """What every executor does with a request meant for it: validate it (:func:`request_from_msg`), check
     it names one of ``tasks``, build or reuse its task with ``task_for(name, params)`` and check the request's
-    DMP is that task's.
+    DMP is that task's. ``definitions``: the executor's converted DMP definitions, which also remember the
+    (task, definition) pairs already checked.
 
     Raises:
         ContractError: anything wrong, with the reason an executor answers in its refused result.
     """
-    request, context = request_from_msg(m)
+    request, context = request_from_msg(m, definitions)
     if context.task not in tasks:
         raise ContractError(f"unknown task {context.task!r}: this executor runs {list(tasks)}")
     try:
         task = task_for(context.task, context.task_params)
     except ValueError as exc:
         raise ContractError(str(exc)) from exc
-    check_matches_task(task, context)
+    if definitions is None:
+        check_matches_task(task, context)
+    else:
+        definitions.check_matches_task(task, context, m.dmp)
     return request, context, task
 
 

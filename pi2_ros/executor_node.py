@@ -17,7 +17,14 @@ import time
 from rclpy.node import Node
 
 from pi2_msgs.msg import ExecutorStatus, RolloutRequest, RolloutResult
-from pi2_ros.contract import CONTRACT_VERSION, ContractError, accept_request, refused_result, result_to_msg
+from pi2_ros.contract import (
+    CONTRACT_VERSION,
+    ContractError,
+    DmpDefinitions,
+    accept_request,
+    refused_result,
+    result_to_msg,
+)
 from pi2_ros.core.task import run_rollout
 from pi2_ros.heartbeat import Heartbeat
 from pi2_ros.node_main import run_node
@@ -54,6 +61,7 @@ class TaskExecutorNode(Node):
         self.tasks = [name] if name else sorted(registered())
         self.heartbeat_period = p["heartbeat_period"]
         self._task_for = TaskCache()
+        self._definitions = DmpDefinitions()
         self._done = 0
         try:
             key = load_key(p["key_file"])
@@ -78,7 +86,7 @@ class TaskExecutorNode(Node):
         """Run one request meant for this executor (a refused result for a malformed one)."""
         t0 = time.perf_counter()
         try:
-            request, context, task = accept_request(m, self.tasks, self._task_for)
+            request, context, task = accept_request(m, self.tasks, self._task_for, self._definitions)
         except ContractError as exc:
             self.get_logger().warning(f"refused roll-out {m.update}/{m.rollout} of run {m.run_id!r}: {exc}")
             return refused_result(m, self.executor_id, str(exc))

@@ -37,7 +37,15 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 from pi2_msgs.msg import ExecutorStatus, RolloutRequestBatch, RolloutResult, RolloutResultBatch
 from pi2_ros.acceptance import Acceptance
-from pi2_ros.contract import ContractError, RequestContext, request_batch, request_to_msg, result_from_msg
+from pi2_ros.after_send import AfterSend
+from pi2_ros.contract import (
+    ContractError,
+    DmpDefinitions,
+    RequestContext,
+    request_batch,
+    request_to_msg,
+    result_from_msg,
+)
 from pi2_ros.core.task import RolloutRequest
 from pi2_ros.core.task import RolloutResult as CoreResult
 from pi2_ros.rollout_deadlines import RolloutDeadlines
@@ -92,7 +100,11 @@ class RosExecutorPool:
         max_attempts: attempts per roll-out before the batch fails (ExecutorGone).
         on_message: called as ``on_message(kind, message, cdr_bytes)`` with every request batch published
             ("request_batch") and every result or result batch received ("result", "result_batch"): the
-            recording hook; the bytes are the ones on the wire, serialized once.
+            recording hook; the bytes are the ones on the wire, serialized once. The calls for received
+            results wait for the next send (``after_send``).
+        after_send: the calls made right after each send (:class:`~pi2_ros.after_send.AfterSend`), shared
+            with whoever else has work that can wait while the executors compute (the learner node's
+            publishing of updates); None: the pool's own.
     """
 
     def __init__(
@@ -106,9 +118,11 @@ class RosExecutorPool:
         executor_wait: float = 60.0,
         max_attempts: int = 5,
         on_message: Callable[[str, Any, bytes], None] | None = None,
+        after_send: AfterSend | None = None,
     ) -> None:
         self.node = node
         self.context = context
+        self._definitions = DmpDefinitions(1)  # one run, one DMP definition
         self.rollout_timeout = rollout_timeout
         self.deadlines = RolloutDeadlines(rollout_timeout)
         self.heartbeat_timeout = heartbeat_timeout
@@ -138,7 +152,7 @@ class RosExecutorPool:
         self._executor.add_node(node)
         self._warned_slow: set[str] = set()
         self._open = False  # a submitted batch not collected yet
-        self._deferred: list[Callable[[], None]] = []
+        self.after_send = after_send if after_send is not None else AfterSend()
         self.reissues = 0
         self.served: dict[str, int] = {}  # accepted results per executor
 
@@ -316,7 +330,7 @@ class RosExecutorPool:
         self.peers[target].outstanding.add(index)
         ctx = RequestContext(**{**self.context.__dict__, "executor_id": target, "attempt": pending.attempt,
                                 "nonce": self.nonce})
-        return target, request_to_msg(pending.request, ctx)
+        return target, request_to_msg(pending.request, ctx, self._definitions)
 
     def _say_waiting(self) -> None:
         """Say what the run waits for when no executor is live (every one gone, or this host cut off)."""
@@ -377,18 +391,8 @@ class RosExecutorPool:
             for m, raw in sent:
                 self.on_message("request_batch", m, raw)
         self._open = True
-        self.run_deferred()
+        self.after_send.run()
         return lambda: self._collect(requests, keys, pending)
-
-    def after_next_send(self, fn: Callable[[], None]) -> None:
-        """Call ``fn`` once the next batch has been sent (work that can wait while the executors run)."""
-        self._deferred.append(fn)
-
-    def run_deferred(self) -> None:
-        """Call what :meth:`after_next_send` queued, now."""
-        deferred, self._deferred = self._deferred, []
-        for fn in deferred:
-            fn()
 
     def _collect(self, requests: list[RolloutRequest], keys: dict[tuple[int, int], int],
                  pending: dict[int, _Pending]) -> list[CoreResult]:
@@ -452,7 +456,7 @@ class RosExecutorPool:
                 if genuine and self.on_message is not None:
                     # recorded once the next batch is out, while the executors compute (the learner needs
                     # these results first): at most the batch being processed is not on disk yet
-                    self.after_next_send(functools.partial(self.on_message, kind, received, raw))
+                    self.after_send.defer(functools.partial(self.on_message, kind, received, raw))
             live = set(self.live())
             expired = dict(self.deadlines.expired(time.monotonic()))
             for i, p in list(pending.items()):

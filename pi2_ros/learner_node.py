@@ -21,6 +21,7 @@ from rclpy.node import Node
 from rclpy.serialization import serialize_message
 
 from pi2_msgs.msg import PolicyUpdate, RunInfo
+from pi2_ros.after_send import AfterSend
 from pi2_ros.config import (
     DEFAULT_ALGORITHM,
     DEFAULT_TASK,
@@ -158,12 +159,12 @@ class _Publish(Callback):
         self.started = time.monotonic()  # reset when training starts (after waiting for executors)
 
     def on_update(self, learner: Learner, info: UpdateInfo) -> None:
-        self.node.pool.run_deferred()  # the previous update's, if no roll-outs were sent since
+        self.node.after_send.run()  # the previous update's, if no roll-outs were sent since
         m, line = self._message(learner, info)
-        self.node.pool.after_next_send(lambda: self._publish(m, line))
+        self.node.after_send.defer(lambda: self._publish(m, line))
 
     def on_end(self, learner: Learner) -> None:
-        self.node.pool.run_deferred()
+        self.node.after_send.run()
 
     def _publish(self, m: PolicyUpdate, line: str) -> None:
         raw = serialize_message(m)
@@ -220,10 +221,12 @@ class LearnerNode(Node):
             key = load_key(self.params["key_file"])
         except KeyFileError as exc:
             raise ParameterError(f"parameter 'key_file': {exc}") from exc
+        # publishing and recording wait for the next send (pi2_ros.after_send): they cost no training time
+        self.after_send = AfterSend()
         self.pool = RosExecutorPool(
             self, context, key, self.config.learner.run_id, rollout_timeout=self.params["rollout_timeout"],
             heartbeat_timeout=self.params["heartbeat_timeout"], executor_wait=self.params["executor_wait"],
-            max_attempts=self.params["max_attempts"], on_message=self.on_message,
+            max_attempts=self.params["max_attempts"], on_message=self.on_message, after_send=self.after_send,
         )
         executor = self.pool if self.resume is None else self.resume.executor(
             self.pool, self.on_message, self.task.dmp_config.n_steps)
@@ -291,7 +294,7 @@ class LearnerNode(Node):
         try:
             curve = self.learner.learn()
         except ExecutorGone as exc:
-            self.pool.run_deferred()  # the last finished update is published and recorded all the same
+            self.after_send.run()  # the last finished update is published and recorded all the same
             log.error(f"training failed: {exc}")
             return 1
         except RecordingStopped as exc:  # a full disk: the bag ends at the last complete trial

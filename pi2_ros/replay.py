@@ -44,7 +44,7 @@ def rerun(path: str, out: Any = None, quiet: bool = False) -> tuple[int, int]:
 
     import numpy as np
 
-    from pi2_ros.contract import ContractError, request_from_msg
+    from pi2_ros.contract import ContractError, DmpDefinitions, request_from_msg
     from pi2_ros.core.task import run_rollout
     from pi2_ros.recording.reader import BagError
     from pi2_ros.recording.run import check_config, load_run
@@ -53,12 +53,13 @@ def rerun(path: str, out: Any = None, quiet: bool = False) -> tuple[int, int]:
     run = load_run(path, topics=("/pi2/rollout_requests", "/pi2/rollout_results"))
     accepted = run.accepted()
     tasks: dict[tuple[str, str], Any] = {}
+    definitions = DmpDefinitions()
     same = 0
     info = run.run_info
     print(f"rerunning {len(accepted)} roll-outs of run {info.run_id} ({info.task}) in process", file=out)
     for (update, index), (req_msg, res_msg) in accepted.items():
         try:  # a recorded request is checked as an executor checks it, its task as the run's configuration
-            request, context = request_from_msg(req_msg)
+            request, context = request_from_msg(req_msg, definitions)
             key = (context.task, json.dumps(context.task_params, sort_keys=True))
             if key not in tasks:
                 check_config(context.task, {"task_params": context.task_params})

@@ -5,33 +5,46 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pi2_ros.contract import ContractError, RequestContext, accept_request, dmp_from_msg, request_to_msg
+from pi2_ros.contract import ContractError, DmpDefinitions, RequestContext, accept_request, request_to_msg
 from pi2_ros.core.task import RolloutRequest
 from pi2_ros.tasks import TaskCache, make_task
 
 
-def _request(task, index=0, **changes):
+def _request(task, index=0, definitions=None, **changes):
     n, d, b = task.dmp_config.n_steps, task.dmp_config.n_dofs, task.dmp_config.n_bases
     ctx = RequestContext(task="viapoint", task_params={"n_dofs": d}, dmp=task.dmp(), start=task.start,
                          goal=task.goal)
-    m = request_to_msg(RolloutRequest("run", 0, index, task.initial_theta(), np.zeros((n, d, b))), ctx)
+    m = request_to_msg(RolloutRequest("run", 0, index, task.initial_theta(), np.zeros((n, d, b))), ctx,
+                       definitions)
     for name, value in changes.items():
         setattr(m.dmp, name, value)
     return m
 
 
-def test_equal_dmp_definitions_are_rebuilt_once_and_shared_read_only():
+def test_equal_dmp_definitions_are_rebuilt_once_per_endpoint_and_shared_read_only():
     task = make_task("viapoint", {"n_dofs": 3})
-    a, b = _request(task, 0), _request(task, 1)
+    sender = DmpDefinitions()
+    a, b = _request(task, 0, sender), _request(task, 1, sender)
     assert a.dmp == b.dmp and a.dmp is not b.dmp  # converted once per run, but each message owns its copy
     a.dmp.goal[0] += 1.0
     assert a.dmp != b.dmp
-    a = _request(task, 0)
-    dmp_a, start_a, _ = dmp_from_msg(a.dmp)
-    dmp_b, start_b, _ = dmp_from_msg(b.dmp)
+    a = _request(task, 0, sender)
+    receiver = DmpDefinitions()
+    dmp_a, start_a, _ = receiver.from_msg(a.dmp)
+    dmp_b, start_b, _ = receiver.from_msg(b.dmp)
     assert dmp_a is dmp_b and start_a is start_b
+    assert DmpDefinitions().from_msg(a.dmp)[0] is not dmp_a  # another endpoint builds its own
     with pytest.raises(ValueError, match="read-only"):
         start_a[0] = 1.0
+
+
+def test_an_endpoint_keeps_at_most_size_definitions_oldest_out_first():
+    tasks = [make_task("viapoint", {"n_dofs": d}) for d in (2, 3, 4)]
+    kept = DmpDefinitions(size=2)
+    first, second, third = (kept.from_msg(_request(t).dmp)[0] for t in tasks)
+    assert kept.from_msg(_request(tasks[2]).dmp)[0] is third
+    assert kept.from_msg(_request(tasks[1]).dmp)[0] is second
+    assert kept.from_msg(_request(tasks[0]).dmp)[0] is not first  # pushed out by the third, built again
 
 
 @pytest.mark.parametrize(
@@ -41,12 +54,12 @@ def test_equal_dmp_definitions_are_rebuilt_once_and_shared_read_only():
 )
 def test_a_bad_definition_is_refused_after_good_ones_were_cached(field, value, reason):
     task = make_task("viapoint", {"n_dofs": 3})
-    tasks = TaskCache()
+    tasks, definitions = TaskCache(), DmpDefinitions()
     for k in range(3):  # fill the caches with the good definition
-        accept_request(_request(task, k), ["viapoint"], tasks)
+        accept_request(_request(task, k), ["viapoint"], tasks, definitions)
     with pytest.raises(ContractError, match=reason):
-        accept_request(_request(task, 3, **{field: value}), ["viapoint"], tasks)
-    accept_request(_request(task, 4), ["viapoint"], tasks)  # and the good one still passes
+        accept_request(_request(task, 3, **{field: value}), ["viapoint"], tasks, definitions)
+    accept_request(_request(task, 4), ["viapoint"], tasks, definitions)  # and the good one still passes
 
 
 @pytest.mark.parametrize(("kind", "basis_form"), [("most_active", True), ("gaussian", False)])
@@ -135,13 +148,16 @@ def test_a_batch_carries_theta_and_dmp_once_and_gives_every_request_back_whole()
     originals = copy.deepcopy([*msgs, own])
     single = sum(len(serialize_message(m)) for m in originals)
     batch = request_batch([*msgs, own])
+    assert [*msgs, own] == originals  # the requests are left as they were
     assert list(batch.theta) == list(originals[0].theta) and batch.dmp == originals[0].dmp
     assert [len(r.theta) for r in batch.requests] == [0, 0, 0, 0, 50]
     assert [r.dmp.n_dofs for r in batch.requests] == [0, 0, 0, 0, 0]  # same definition for all five
     raw = serialize_message(batch)
     assert len(raw) < single * 0.75
-    back = batch_requests(deserialize_message(raw, RolloutRequestBatch))
+    received = deserialize_message(raw, RolloutRequestBatch)
+    back = batch_requests(received)
     assert back == originals
+    assert received == deserialize_message(raw, RolloutRequestBatch)  # and the batch as it arrived
     for got, want in zip(back, originals, strict=True):
         assert np.array_equal(request_from_msg(got)[0].theta, request_from_msg(want)[0].theta)
 

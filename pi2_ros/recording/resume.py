@@ -56,13 +56,16 @@ class ResumeExecutor:
         self.replayed = 0
         self.live_rollouts = 0
         self.handover: tuple[int, int] | None = None  # first (update, roll-out) run live
+        self._definitions: Any = None  # pi2_ros.contract.DmpDefinitions, made when first needed
 
     def _check(self, request: RolloutRequest, m: Any) -> None:
-        from pi2_ros.contract import ContractError, request_from_msg
+        from pi2_ros.contract import ContractError, DmpDefinitions, request_from_msg
 
         where = f"roll-out (update {request.update}, index {request.index})"
         try:
-            recorded, _ = request_from_msg(m)
+            if self._definitions is None:
+                self._definitions = DmpDefinitions()
+            recorded, _ = request_from_msg(m, self._definitions)
         except ContractError as exc:
             raise ResumeMismatch(f"{where}: the recorded request is refused by the contract: {exc}") from exc
         for name in ("theta", "eps"):

@@ -39,7 +39,14 @@ from std_msgs.msg import Empty
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from pi2_msgs.msg import ExecutorStatus, RolloutRequest
-from pi2_ros.contract import CONTRACT_VERSION, ContractError, accept_request, refused_result, result_to_msg
+from pi2_ros.contract import (
+    CONTRACT_VERSION,
+    ContractError,
+    DmpDefinitions,
+    accept_request,
+    refused_result,
+    result_to_msg,
+)
 from pi2_ros.core.task import RolloutResult, scores_joint_states
 from pi2_ros.executors.hardware.console import OperatorConsole
 from pi2_ros.executors.hardware.joint_states import JointStateBuffer
@@ -149,6 +156,7 @@ class HardwareExecutorNode(Node):
         self._ignored = {"not addressed to this executor": 0, "operator topic": 0}  # counts, for the log
         self._seen: dict[str, bool | None] = {"states": None, "controller": None}
         self._stopping = False
+        self._definitions = DmpDefinitions()
 
         self._status = self.create_publisher(ExecutorStatus, STATUS, STATUS_QOS)
         self._announcing = threading.Lock()
@@ -342,7 +350,8 @@ class HardwareExecutorNode(Node):
             self._refuse(m, problem)
             return
         try:
-            request, context, task = accept_request(m, [self.task_name], lambda _name, _params: self.task)
+            request, context, task = accept_request(m, [self.task_name], lambda _name, _params: self.task,
+                                                  self._definitions)
         except ContractError as exc:
             self._refuse(m, str(exc))
             return
