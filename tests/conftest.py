@@ -52,8 +52,11 @@ SHM = Path("/dev/shm")
 
 
 def _shm_segments() -> set[str]:
-    """Fast DDS segments in /dev/shm, by base name (a segment's ``_el`` lock file counts as the segment)."""
-    return {p.name.removesuffix("_el") for p in SHM.glob("fastrtps_*")} if SHM.is_dir() else set()
+    """Fast DDS segments in /dev/shm, by base name: a port's lock files (``_el`` exclusive, ``_sl`` shared,
+    Fast DDS's RobustSharedLock) count as its segment, so that another domain's are told apart by the port."""
+    if not SHM.is_dir():
+        return set()
+    return {p.name.removesuffix("_el").removesuffix("_sl") for p in SHM.glob("fastrtps_*")}
 
 
 def _mapped_shm() -> set[str]:
