@@ -15,14 +15,12 @@
 # algorithm_params merged key by key. Between two listed DOF counts numbers are interpolated geometrically
 # (linear in log d and log value); beyond them the nearest listed count holds.
 #
-# Where the values come from: the noise sweeps and learning-rate sweeps of docs/updaters.md and docs/core.md
-# on the via-point arm (default task settings: 10 bases, 0.5 s, dt 0.01, most-active-basis noise), and
-# docs/dog.md for the dog. The benchmark protocol's tuning (`pi2 bench ...`, docs/benchmarks.md) writes this
-# file's values; keep its layout.
-
-# The viapoint rows per updater and DOF count are the settings `pi2 bench tune --task viapoint` chose (a
-# 50-DOF row of only {sigma: 10.0}: not tuned at 50 DOF yet, the task's scale as one std)
-# (docs/benchmarks/tuned.json); the dog's PI2 row is the one its tuning chose.
+# Where the values come from: every row of an updater is the setting the benchmark protocol's tuning chose
+# (docs/benchmarks.md; the grids and every score in docs/benchmarks/tuned.json), written here by
+# `pi2 bench tune --task <task> --recommended pi2_sim/recommended.yaml`, which replaces the tuned rows and
+# keeps everything else. The "*" rows hold for what no tuning covered: the task's exploration scale (arm:
+# 20 / 15 / 10 theta units at 2 / 10 / 50 DOF; dog: 1000 on thigh and calf, 100 on the hips, mirrored legs,
+# annealed by 0.85 per update).
 
 viapoint:
   '*':
@@ -288,3 +286,13 @@ dog:
   cmaes_sep:
     '*':
       algorithm_params: {sigma_factor: 1.0}
+  pi2:
+    '*':
+      exploration: most_active
+      sigma: [100.0, 1000.0, 1000.0, 100.0, 1000.0, 1000.0, 100.0, 1000.0, 1000.0, 100.0, 1000.0, 1000.0]
+      schedule: exponential
+      decay: 0.85
+      floor: 0.0
+      n_reuse: 5
+      n_updates: 19
+      algorithm_params: {}

@@ -75,6 +75,36 @@ def test_successive_halving_runs_every_setting_once_and_the_finalists_on_every_s
     assert protocol.choose({0: [1.0, math.nan], 3: [2.0, 2.0]}) == 3  # a failed run counts as +inf
 
 
+def test_tuning_some_updaters_keeps_the_others_entries_and_writes_the_recommended_rows(tmp_path, monkeypatch):
+    import argparse
+    import json
+
+    import yaml
+
+    from pi2_ros.bench import tune, viapoint
+
+    def fake_run_jobs(jobs, workers=2, quiet=False):  # setting k ends at cost 10 + k: the first is chosen
+        return [{"failed": None, "curve": [100.0, 10.0 + j["index"]]} for j in jobs]
+
+    monkeypatch.setattr(viapoint, "run_jobs", fake_run_jobs)
+    parser = argparse.ArgumentParser()
+    tune.add_arguments(parser)
+    settings, rec = tmp_path / "tuned.json", tmp_path / "recommended.yaml"
+    rec.write_text("# kept\nviapoint:\n  '*':\n    '*': {schedule: linear}\n  enac:\n    50: {sigma: 10.0}\n")
+    for algo in ("pi2", "enac"):
+        argv = ["--algo", algo, "--dofs", "50", "--json", str(settings), "--recommended", str(rec), "--quiet"]
+        assert tune.run(parser.parse_args(argv)) == 0
+    section = json.loads(settings.read_text())["viapoint"]
+    assert set(section["results"]["50"]) == {"pi2", "enac"}  # the second invocation kept the first's entry
+    assert [i["updaters"] for i in section["protocol"]["invocations"]] == [["pi2"], ["enac"]]
+    assert section["protocol"]["updaters"] == ["pi2", "enac"]
+    written = yaml.safe_load(rec.read_text())["viapoint"]
+    assert written["*"] == {"*": {"schedule": "linear"}} and rec.read_text().startswith("# kept\n")
+    chosen = protocol.grid("viapoint", "enac", 50)[0]
+    assert written["enac"][50]["algorithm_params"] == chosen["params"]  # the untuned row was replaced
+    assert written["pi2"][50]["n_updates"] == 100
+
+
 def test_t_quantiles_and_the_interval_of_a_mean():
     assert t975(9) == pytest.approx(2.2622, abs=1e-4)
     assert t975(4) == pytest.approx(2.7764, abs=1e-4)

@@ -41,6 +41,29 @@ def test_the_recommended_settings_are_the_ones_the_benchmark_protocol_chose():
                 np.testing.assert_allclose(cfg.algorithm_params[key], value, rtol=1e-6)
 
 
+def test_the_recommended_file_holds_what_the_tuning_chose_for_both_tasks(tmp_path):
+    """Writing the committed tuned.json's choices into a copy of pi2_sim/recommended.yaml (what
+    `pi2 bench tune --recommended` does) changes no setting of either task and keeps the file's comments."""
+    import json
+    import shutil
+    from pathlib import Path
+
+    import yaml
+
+    from pi2_ros.bench.tune import write_recommended
+
+    repo = Path(__file__).parents[1]
+    tuned = json.loads((repo / "docs/benchmarks/tuned.json").read_text())
+    copy = tmp_path / "recommended.yaml"
+    shutil.copy(repo / "pi2_sim/recommended.yaml", copy)
+    for task in ("viapoint", "dog"):
+        write_recommended(copy, task, tuned[task])
+    committed = (repo / "pi2_sim/recommended.yaml").read_text()
+    assert yaml.safe_load(copy.read_text()) == yaml.safe_load(committed)
+    header = [line for line in committed.splitlines() if line.startswith("#")]
+    assert header and [line for line in copy.read_text().splitlines() if line.startswith("#")] == header
+
+
 def test_updaters_that_cannot_reuse_get_no_reuse():
     for name in ("reinforce", "gpomdp", "enac", "cmaes"):
         assert not UPDATERS[name].accepts_reuse

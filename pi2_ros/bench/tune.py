@@ -6,12 +6,16 @@ updater) on the tuning seeds (:data:`~pi2_ros.bench.protocol.TUNING_SEEDS`) with
 budget, and the setting with the lowest mean final cost is chosen.  The file (``--json``, default
 docs/benchmarks/tuned.json) keeps one section per task with the protocol, every grid, every run's final
 cost and the choice; ``pi2 bench viapoint`` and ``pi2 bench dog`` read it.  Running one task keeps the
-other task's section.
+other task's section, and tuning some updaters (or DOF counts) keeps the other entries of the task's
+section (``protocol.invocations`` lists each invocation and its wall time).  ``--recommended FILE`` then
+writes the chosen settings into a task package's recommended-settings file (the format of
+:mod:`pi2_ros.recommended`; its comments and every row not tuned are kept), so that a run started with no
+settings of its own is the run the benchmark reports.
 
 Example::
 
     pi2 bench tune --task viapoint --workers 2
-    pi2 bench tune --task dog
+    pi2 bench tune --task dog --recommended pi2_sim/recommended.yaml
 """
 
 from __future__ import annotations
@@ -29,7 +33,7 @@ import numpy as np
 
 from pi2_ros.bench import protocol, viapoint
 
-__all__ = ["add_arguments", "recommended_block", "run", "stage_jobs", "tune_one"]
+__all__ = ["add_arguments", "recommended_block", "run", "stage_jobs", "tune_one", "write_recommended"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -41,6 +45,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="settings file to write (default: %(default)s)")
     parser.add_argument("--workers", type=int, default=2,
                         help="via-point: processes over runs; dog: roll-out processes (at most 2)")
+    parser.add_argument("--recommended", type=Path, default=None, metavar="YAML",
+                        help="also write the task's chosen settings into this recommended-settings file")
     parser.add_argument("--quiet", action="store_true", help="no per-run lines")
 
 
@@ -127,16 +133,42 @@ def _protocol_doc(task: str, algos: list[str], n_settings: int) -> dict[str, Any
     }
 
 
+def _read(path: Path) -> dict[str, Any]:
+    """The settings file's sections ({} if there is none yet); ValueError naming the file if unreadable."""
+    if not path.exists():
+        return {}
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{path}: not a settings file ({exc})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: not a settings file (a JSON object of task sections)")
+    return data
+
+
 def _write(path: Path, task: str, section: dict[str, Any]) -> None:
-    data: dict[str, Any] = {}
-    if path.exists():
-        try:
-            data = json.loads(path.read_text())
-        except ValueError:
-            data = {}
+    data = _read(path)
     data[task] = section
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(data, indent=1))
+
+
+def write_recommended(path: Path, task: str, section: dict[str, Any]) -> None:
+    """Put the chosen settings of a tuned.json ``task`` section (:func:`recommended_block`) into the
+    recommended-settings file ``path``: each tuned (updater, DOF count) row is replaced, everything else
+    (the leading comments, the ``"*"`` rows, rows not tuned) is kept."""
+    import yaml
+
+    text = path.read_text() if path.exists() else ""
+    lines = text.splitlines(keepends=True)
+    n_header = next((i for i, line in enumerate(lines) if line.strip() and not line.startswith("#")),
+                    len(lines))
+    data = yaml.safe_load("".join(lines[n_header:])) or {}
+    table = data.setdefault(task, {})
+    for algo, rows in recommended_block(task, section).items():
+        table.setdefault(algo, {}).update(rows)
+    body = yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=110)
+    path.write_text("".join(lines[:n_header]) + body)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -148,8 +180,18 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"pi2 bench tune: {exc}", file=sys.stderr)
         return 2
+    try:
+        before = _read(args.json).get(args.task, {})
+    except ValueError as exc:
+        print(f"pi2 bench tune: {exc}", file=sys.stderr)
+        return 2
     t0 = time.perf_counter()
-    results: dict[str, Any] = {}
+    results: dict[str, Any] = json.loads(json.dumps(before.get("results", {})))  # kept unless tuned again
+    earlier = list(before.get("protocol", {}).get("invocations", []))
+    if before and not earlier:  # a section written by one invocation
+        earlier = [{"updaters": before.get("protocol", {}).get("updaters", []),
+                    "wall_s": before.get("protocol", {}).get("wall_s")}]
+    invocation = {"updaters": algos, "dofs": list(args.dofs) if args.task == "viapoint" else None}
     if args.task == "viapoint":
         def run_stage(jobs: list[dict[str, Any]]) -> list[dict[str, Any]]:
             return viapoint.run_jobs(jobs, args.workers, quiet=True)
@@ -170,8 +212,13 @@ def run(args: argparse.Namespace) -> int:
             entry = tune_one(args.task, algo, d, run_stage)
             table = results.setdefault(str(d), {}) if d is not None else results
             table[algo] = entry
-            section = {"protocol": {**_protocol_doc(args.task, algos, protocol.GRID_SIZE[args.task]),
-                                    "wall_s": time.perf_counter() - t0}, "results": results}
+            tuned = protocol.updater_names(sorted({a for t in ([results] if d is None else results.values())
+                                                   for a in t}))
+            invocations = [*earlier, {**invocation, "wall_s": time.perf_counter() - t0}]
+            section = {"protocol": {**_protocol_doc(args.task, tuned, protocol.GRID_SIZE[args.task]),
+                                    "wall_s": sum(i["wall_s"] or 0.0 for i in invocations),
+                                    "invocations": invocations},
+                       "results": results}
             _write(args.json, args.task, section)
             row = entry["grid"][entry["chosen_index"]]
             if not args.quiet:
@@ -183,6 +230,9 @@ def run(args: argparse.Namespace) -> int:
         if args.task == "dog":
             runner.close()
     print(f"({time.perf_counter() - t0:.0f} s wall); wrote {args.json}")
+    if args.recommended is not None:
+        write_recommended(args.recommended, args.task, _read(args.json)[args.task])
+        print(f"wrote the chosen settings into {args.recommended}")
     return 0
 
 
