@@ -33,7 +33,7 @@ from pi2_ros.bench import protocol
 from pi2_ros.bench.paired import mean_interval, paired_difference
 from pi2_ros.tasks import make_task
 
-__all__ = ["ProtocolRunner", "add_arguments", "job", "realtime_factor", "run", "run_job",
+__all__ = ["ProtocolRunner", "add_arguments", "job", "realtime_factor", "run", "run_job", "run_jobs",
            "run_one_of", "summarise", "trials_to_fraction"]
 
 LANDING_KEYS = ("touchdown_x", "touchdown_nose_x", "hind_touchdown_x", "feet_first", "min_up_z",
@@ -143,6 +143,15 @@ class ProtocolRunner:
     def close(self) -> None:
         self.executor.close()
         self.task.close()
+
+
+def run_jobs(jobs: list[dict[str, Any]], workers: int = 2, quiet: bool = True) -> list[dict[str, Any]]:
+    """Run dog jobs one after the other, each run's roll-outs over ``workers`` pybullet processes."""
+    runner = ProtocolRunner(workers)
+    try:
+        return runner.run_jobs(jobs, quiet=quiet)
+    finally:
+        runner.close()
 
 
 def realtime_factor(n: int = 5) -> dict[str, float]:
@@ -256,7 +265,7 @@ def _print(summary: dict[str, Any]) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the benchmark; print and (with --json) write the summary. 2 on bad options."""
-    from pi2_ros.bench.farm import from_arguments
+    from pi2_ros.bench import farm
 
     try:
         tuned = protocol.load_tuned(args.tuned, "dog")
@@ -273,18 +282,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"pi2 bench dog: {exc}", file=sys.stderr)
         return 2
     rt = realtime_factor()
-    t0 = time.perf_counter()
-    farm = from_arguments(args, "dog")
-    if farm is not None:  # every run at once, each a learner of its own, over shared ROS executors
-        with farm:
-            outs = farm.run("pi2_ros.bench.dog:run_job", [[j] for j in jobs], [{}] * len(jobs))
-    else:
-        runner = ProtocolRunner(args.workers)
-        try:
-            outs = runner.run_jobs(jobs, quiet=args.quiet)
-        finally:
-            runner.close()
-    wall = time.perf_counter() - t0
+    outs, wall = farm.run_jobs(args, "dog", "pi2_ros.bench.dog:run_job", jobs, [{}] * len(jobs), run_jobs)
     try:
         summary = summarise(jobs, outs)
     except RuntimeError as exc:
@@ -311,13 +309,3 @@ def run(args: argparse.Namespace) -> int:
         args.json.write_text(json.dumps(data, indent=1))
         print(f"wrote {args.json}")
     return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="pi2 bench dog", description=__doc__.split("\n")[0])
-    add_arguments(parser)
-    return run(parser.parse_args(argv))
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -23,11 +23,11 @@ import signal
 import sys
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["Farm", "add_arguments", "from_arguments", "learner_main"]
+__all__ = ["Farm", "add_arguments", "from_arguments", "learner_main", "run_jobs"]
 
 def add_arguments(group: argparse._ArgumentGroup | argparse.ArgumentParser) -> None:
     """The farm's options, for a benchmark's parser."""
@@ -48,6 +48,26 @@ def from_arguments(args: argparse.Namespace, task: str) -> Farm | None:
     if args.ros_executors < 1:
         raise SystemExit("--ros-executors must be >= 1")
     return Farm(task, args.ros_executors, hosts=args.ros_hosts)
+
+
+def run_jobs(args: argparse.Namespace, task: str, fn: str, jobs: list[dict[str, Any]],
+             task_params: Sequence[dict[str, Any]],
+             local: Callable[[list[dict[str, Any]], int, bool], list[dict[str, Any]]],
+             ) -> tuple[list[dict[str, Any]], float]:
+    """A benchmark's jobs run as its options ask: (results in job order, wall time [s]).
+
+    With ``--ros-executors`` every job runs at once over a :class:`Farm`, each a learner of its own calling
+    ``fn(job, executor, task)`` with the job's ``task_params``; otherwise ``local(jobs, args.workers,
+    args.quiet)`` runs them in this process or its workers.
+    """
+    t0 = time.perf_counter()
+    farm = from_arguments(args, task)
+    if farm is None:
+        outs = local(jobs, args.workers, args.quiet)
+    else:
+        with farm:
+            outs = farm.run(fn, [[j] for j in jobs], task_params)
+    return outs, time.perf_counter() - t0
 
 
 def learner_main() -> int:

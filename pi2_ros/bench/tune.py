@@ -234,14 +234,3 @@ def run(args: argparse.Namespace) -> int:
         write_recommended(args.recommended, args.task, _read(args.json)[args.task])
         print(f"wrote the chosen settings into {args.recommended}")
     return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Stand-alone entry (``python -m pi2_ros.bench.tune``)."""
-    parser = argparse.ArgumentParser(prog="pi2 bench tune", description=__doc__.splitlines()[0])
-    add_arguments(parser)
-    return run(parser.parse_args(argv))
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -376,17 +375,10 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"pi2 bench viapoint: {exc}", file=sys.stderr)
         return 2
-    from pi2_ros.bench.farm import from_arguments
+    from pi2_ros.bench import farm
 
-    t0 = time.perf_counter()
-    farm = from_arguments(args, "viapoint")
-    if farm is not None:  # every run at once, each a learner of its own, over shared ROS executors
-        with farm:
-            outs = farm.run("pi2_ros.bench.viapoint:run_one", [[j] for j in jobs],
-                            [j["config"]["task_params"] for j in jobs])
-    else:
-        outs = run_jobs(jobs, args.workers, args.quiet)
-    wall = time.perf_counter() - t0
+    outs, wall = farm.run_jobs(args, "viapoint", "pi2_ros.bench.viapoint:run_one", jobs,
+                               [j["config"]["task_params"] for j in jobs], run_jobs)
     try:
         summary = summarise(jobs, outs)
     except RuntimeError as exc:
@@ -410,14 +402,3 @@ def run(args: argparse.Namespace) -> int:
         for path in _plot(summary["entries"], args.out):
             print(f"wrote {path}")
     return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Stand-alone entry (``python -m pi2_ros.bench.viapoint``)."""
-    parser = argparse.ArgumentParser(prog="pi2 bench viapoint", description=__doc__.splitlines()[0])
-    add_arguments(parser)
-    return run(parser.parse_args(argv))
-
-
-if __name__ == "__main__":
-    sys.exit(main())
