@@ -57,22 +57,14 @@ class JumpNodes:
         return np.array([0.0, t1, t2, t3, MOVEMENT_S])
 
     def leg_nodes(self) -> tuple[np.ndarray, np.ndarray]:
-        """(front, rear) node values, each (5, 2) of (a, k)."""
-        front = [
-            (0.0, 1.6),
-            (0.0, self.k_crouch),
-            (self.a_push, self.k_push),
-            (self.a_front, self.k_front),
-            (self.a_front, self.k_front),
-        ]
-        rear = [
-            (0.0, 1.6),
-            (0.0, self.k_crouch),
-            (self.a_push, self.k_push),
-            (self.a_rear, self.k_rear),
-            (self.a_rear, self.k_rear),
-        ]
-        return np.array(front, dtype=float), np.array(rear, dtype=float)
+        """(front, rear) node values, each (5, 2) of (a, k): the legs stand, crouch and push alike and differ
+        only in the reach / tuck pose, which they keep as the landing stance."""
+
+        def leg(a_reach: float, k_reach: float) -> np.ndarray:
+            return np.array([(0.0, 1.6), (0.0, self.k_crouch), (self.a_push, self.k_push),
+                             (a_reach, k_reach), (a_reach, k_reach)], dtype=float)
+
+        return leg(self.a_front, self.k_front), leg(self.a_rear, self.k_rear)
 
     def joint_nodes(self) -> np.ndarray:
         """Node values per joint, (5, 12), joints in D.JOINT_NAMES order."""

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
@@ -76,29 +76,29 @@ class Job:
         return f"{r.update}/{r.index} of run {r.run_id!r}"
 
 
+@dataclass(eq=False)  # a worker, compared by identity
 class RolloutRunner:
     """Runs :class:`Job` s one at a time on ``robot`` (the node's worker thread calls :meth:`run`).
 
-    Args:
+    Attributes:
         p: the node's parameters by name (docs/hardware.md).
         limits: joints and their limits; states: the measured joint states.
         robot: the robot interface; safety: arming, aborts, confirmations.
         prompt: shows the operator a line on the executor's console (the go codes go there only).
         log: a logger with info / warning / error.
         where: the executor's fully qualified node name (named in the operator's instructions).
+        moving: whether a trajectory of a roll-out (or its return to start) is being executed.
     """
 
-    def __init__(self, p: dict[str, Any], limits: JointLimits, states: JointStateBuffer, robot: Robot,
-                 safety: Safety, prompt: Callable[[str], None], log: Any, where: str) -> None:
-        self.p = p
-        self.limits = limits
-        self.states = states
-        self.robot = robot
-        self.safety = safety
-        self.prompt = prompt
-        self.log = log
-        self.where = where
-        self.moving = False
+    p: dict[str, Any]
+    limits: JointLimits
+    states: JointStateBuffer
+    robot: Robot
+    safety: Safety
+    prompt: Callable[[str], None]
+    log: Any
+    where: str
+    moving: bool = field(default=False, init=False)
 
     # --- checks ------------------------------------------------------------------------------------
 
