@@ -4,37 +4,23 @@ timeout. Usage: slow_executor.py EXECUTOR_ID SECONDS."""
 
 from __future__ import annotations
 
-import os
 import sys
 import time
 
-from rclpy.node import Node
+from viapoint_executor import ViaPointExecutor
 
-from pi2_msgs.msg import ExecutorStatus, RolloutRequest, RolloutResult
-from pi2_ros.contract import CONTRACT_VERSION, accept_request, result_to_msg
+from pi2_msgs.msg import RolloutRequest, RolloutResult
+from pi2_ros.contract import accept_request, result_to_msg
 from pi2_ros.core.task import run_rollout
-from pi2_ros.heartbeat import Heartbeat
 from pi2_ros.node_main import run_node
-from pi2_ros.rollout_endpoint import RolloutEndpoint
-from pi2_ros.signing import load_key
 from pi2_ros.tasks import TaskCache
 
 
-class SlowExecutor(Node):
+class SlowExecutor(ViaPointExecutor):
     def __init__(self, executor_id: str, seconds: float) -> None:
-        super().__init__("slow_executor")
-        self.executor_id, self.seconds = executor_id, seconds
+        super().__init__("slow_executor", executor_id)
+        self.seconds = seconds
         self.tasks = TaskCache()
-        key = load_key()
-        RolloutEndpoint(self, self.on_request, executor_id, key)
-        self.heartbeat = Heartbeat(self, self.status, 0.2, key)
-
-    def status(self) -> ExecutorStatus:
-        return ExecutorStatus(contract_version=CONTRACT_VERSION, executor_id=self.executor_id,
-                              tasks=["viapoint"], kind="simulation", pid=os.getpid())
-
-    def close(self) -> None:
-        self.heartbeat.close()
 
     def on_request(self, m: RolloutRequest) -> RolloutResult:
         request, context, task = accept_request(m, ["viapoint"], self.tasks)
