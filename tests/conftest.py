@@ -13,6 +13,7 @@ import tempfile
 from pathlib import Path
 
 import pytest
+import shm
 
 
 def _claim_domain() -> int:
@@ -48,29 +49,6 @@ os.environ["ROS_HOME"] = tempfile.mkdtemp(prefix="pi2-test-roshome-")
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 
 REPO = Path(__file__).resolve().parent.parent
-SHM = Path("/dev/shm")
-
-
-def _shm_segments() -> set[str]:
-    """Fast DDS segments in /dev/shm, by base name: a port's lock files (``_el`` exclusive, ``_sl`` shared,
-    Fast DDS's RobustSharedLock) count as its segment, so that another domain's are told apart by the port."""
-    if not SHM.is_dir():
-        return set()
-    return {p.name.removesuffix("_el").removesuffix("_sl") for p in SHM.glob("fastrtps_*")}
-
-
-def _mapped_shm() -> set[str]:
-    """Fast DDS segments some live process has mapped (another test run's, or one of ours still alive)."""
-    mapped = set()
-    for maps in Path("/proc").glob("[0-9]*/maps"):
-        try:
-            text = maps.read_text()
-        except OSError:
-            continue
-        for line in text.splitlines():
-            if "/dev/shm/fastrtps_" in line:
-                mapped.add(line.rsplit("/", 1)[1].split()[0])
-    return mapped
 
 
 def _children() -> list[int]:
@@ -87,29 +65,12 @@ def _children() -> list[int]:
     return found
 
 
-def remove_unmapped_segments(names: set[str]) -> set[str]:
-    """Delete the given Fast DDS segments (and their mutexes) that no live process maps; returns them.
-
-    For tests that SIGKILL a process on purpose: ``fastdds shm clean`` removes the dead process's lock
-    files but was seen here to leave ``fastrtps_port*`` segments behind.
-    """
-    removed = names - _mapped_shm()
-    for name in removed:
-        for path in (SHM / name, SHM / f"{name}_el", SHM / f"sem.{name}_mutex"):
-            path.unlink(missing_ok=True)
-    return removed
-
-
 @pytest.fixture
 def after_sigkill():
-    """Use in a test that SIGKILLs a node: afterwards, clean what the killed process left in /dev/shm."""
-    before = _shm_segments()
-    yield
-    import subprocess
-
-    fastdds = Path(sys.prefix) / "bin" / "fastdds"
-    subprocess.run([str(fastdds), "shm", "clean"], capture_output=True, timeout=60)
-    remove_unmapped_segments(_shm_segments() - before)
+    """Use in a test that SIGKILLs a node, before the fixtures that start it: afterwards, clean what the
+    killed process left in /dev/shm."""
+    with shm.cleaned_after():
+        yield
 
 
 def _other_domains_port(name: str) -> bool:
@@ -124,14 +85,14 @@ def _other_domains_port(name: str) -> bool:
 @pytest.fixture(autouse=True)
 def no_leftovers():
     """Fail a test that leaves a child process or a new Fast DDS shared-memory segment behind."""
-    shm_before = _shm_segments()
+    shm_before = shm.segments()
     yield
     left = _children()
     assert not left, f"test left child processes running: {left}"
     # With no child of ours alive, a new segment that no live process maps is one our processes left
     # behind (a segment mapped by a live process belongs to a concurrent run on this machine).
-    new_shm = {name for name in _shm_segments() - shm_before if not _other_domains_port(name)}
-    leaked = new_shm - _mapped_shm() if new_shm else set()
+    new_shm = {name for name in shm.segments() - shm_before if not _other_domains_port(name)}
+    leaked = new_shm - shm.mapped() if new_shm else set()
     assert not leaked, f"test left Fast DDS shared-memory segments in /dev/shm: {sorted(leaked)}"
 
 
@@ -146,3 +107,33 @@ def ros_context():
         yield context
     finally:
         context.try_shutdown()
+
+
+@pytest.fixture
+def watcher(ros_context):
+    """A :class:`rosnodes.Watcher` of the run's topics on the test's own context, closed afterwards."""
+    from rosnodes import Watcher
+
+    w = Watcher(ros_context)
+    yield w
+    w.close()
+
+
+@pytest.fixture
+def procs():
+    """The node processes a test starts (it appends them): every one is stopped afterwards."""
+    started: list = []
+    yield started
+    for p in started:
+        p.stop()
+
+
+@pytest.fixture(scope="module")
+def dog_task():
+    """One pybullet dog task (pi2_sim.dog.DogTask) for a test module's tests, closed after them."""
+    pytest.importorskip("pybullet")
+    from pi2_sim.dog import DogTask
+
+    task = DogTask()
+    yield task
+    task.close()

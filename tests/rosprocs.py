@@ -30,7 +30,9 @@ def start_executor(tmp_path: Path, executor_id: str, entry: str = "arm_sim") -> 
 
 
 def write_learner_params(path: Path, **params: Any) -> Path:
-    path.write_text(yaml.safe_dump({"pi2_learner": {"ros__parameters": params}}))
+    """The learner's parameter file at ``path`` (a path among the values is written as its string)."""
+    values = {k: str(v) if isinstance(v, Path) else v for k, v in params.items()}
+    path.write_text(yaml.safe_dump({"pi2_learner": {"ros__parameters": values}}))
     return path
 
 

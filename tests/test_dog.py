@@ -16,13 +16,6 @@ from pi2_sim import dog_scene as D
 from pi2_sim.dog import DogRollout, DogTask
 
 
-@pytest.fixture(scope="module")
-def task():
-    t = DogTask()
-    yield t
-    t.close()
-
-
 def _noise(task, seed: int, sigma: float = 300.0) -> np.ndarray:
     from pi2_ros.core.exploration import MostActiveBasisExploration
 
@@ -33,11 +26,11 @@ def _noise(task, seed: int, sigma: float = 300.0) -> np.ndarray:
 # --- determinism ------------------------------------------------------------------------------------------
 
 
-def test_identical_inputs_give_bit_identical_costs_across_fresh_tasks(task):
-    eps = _noise(task, 3)
-    req = RolloutRequest("r", 0, 0, task.initial_theta(), eps)
-    first = run_rollout(task, req)
-    again = run_rollout(task, req)  # same scene, restored state
+def test_identical_inputs_give_bit_identical_costs_across_fresh_tasks(dog_task):
+    eps = _noise(dog_task, 3)
+    req = RolloutRequest("r", 0, 0, dog_task.initial_theta(), eps)
+    first = run_rollout(dog_task, req)
+    again = run_rollout(dog_task, req)  # same scene, restored state
     other = DogTask()
     try:
         fresh = run_rollout(other, req)  # a second pybullet client built from scratch
@@ -64,9 +57,9 @@ def test_gap_is_littledogs_scaled_by_mass_cube_root():
 # --- demonstration ----------------------------------------------------------------------------------------
 
 
-def test_demonstration_barely_makes_it_front_across_hind_on_near_side(task):
+def test_demonstration_barely_makes_it_front_across_hind_on_near_side(dog_task):
     y, _, _ = demo.demo_trajectory()
-    st = task.sim.rollout(demo.hold_to_duration(y))
+    st = dog_task.sim.rollout(demo.hold_to_duration(y))
     front, hind = st.final_feet[:2], st.final_feet[2:]
     assert np.all(front[:, 0] > D.FAR_EDGE_X + 0.1)  # front feet on the far platform
     assert np.all(front[:, 2] > -0.01)
@@ -78,15 +71,15 @@ def test_demonstration_barely_makes_it_front_across_hind_on_near_side(task):
     assert np.abs(st.rpy[:, 2]).max() < D.YAW_THRESHOLD
 
 
-def test_fitted_dmps_reproduce_the_demonstrations_landing(task):
-    theta = task.initial_theta()
+def test_fitted_dmps_reproduce_the_demonstrations_landing(dog_task):
+    theta = dog_task.initial_theta()
     assert theta.shape == (D.N_DOFS, 50)
-    traj, plan = task.plan(theta)
-    assert np.abs(traj.y - task.demo_y).max() < 0.005  # rad
+    traj, plan = dog_task.plan(theta)
+    assert np.abs(traj.y - dog_task.demo_y).max() < 0.005  # rad
     assert plan.shape == (D.N_STEPS, D.N_DOFS)
     y, _, _ = demo.demo_trajectory()
-    ref = task.sim.rollout(demo.hold_to_duration(y))
-    fit = task.simulate(theta).sim
+    ref = dog_task.sim.rollout(demo.hold_to_duration(y))
+    fit = dog_task.simulate(theta).sim
     assert abs(fit.nose[-1, 0] - ref.nose[-1, 0]) < 0.01  # m
     assert np.abs(fit.final_feet[:, 0] - ref.final_feet[:, 0]).max() < 0.02
     assert np.all(fit.final_feet[2:, 0] < D.NEAR_EDGE_X)
@@ -142,8 +135,8 @@ def test_state_costs_on_hand_made_states():
     assert q == pytest.approx(angles + accs)
 
 
-def test_task_cost_on_a_hand_made_rollout(task):
-    n = task.dmp_config.n_steps
+def test_task_cost_on_a_hand_made_rollout(dog_task):
+    n = dog_task.dmp_config.n_steps
     m = D.N_STEPS
     rpy = np.zeros((m, 3))
     rpy[10, 0] = 0.5  # roll 0.2 above threshold at control step 11 = DMP sample 11
@@ -165,7 +158,7 @@ def test_task_cost_on_a_hand_made_rollout(task):
     )
     ydd = np.zeros((n, 12))
     ydd[5, 3] = 2000.0
-    terms = task.cost(DogRollout(y=np.zeros((n, 12)), ydd=ydd, sim=st))
+    terms = dog_task.cost(DogRollout(y=np.zeros((n, 12)), ydd=ydd, sim=st))
     assert terms.state_costs.shape == (n,)
     assert terms.state_costs[11] == pytest.approx(100 * 0.2**2)
     assert terms.state_costs[5] == pytest.approx(1e-6 * 2000.0**2)
@@ -181,41 +174,41 @@ def test_task_cost_on_a_hand_made_rollout(task):
                 dict(floor_contact=True)):
         st.landing = dataclasses.replace(D.Landing(100, 0.9, 1.0, ("FL_toe", "FR_toe"), 0.7, 0.95, False,
                                                    False), **bad)
-        assert task.cost(DogRollout(y=np.zeros((n, 12)), ydd=ydd, sim=st)).measurements["across"] == 0.0
+        assert dog_task.cost(DogRollout(y=np.zeros((n, 12)), ydd=ydd, sim=st)).measurements["across"] == 0.0
 
 
-def test_control_cost_weights_are_a2_per_dof(task):
-    assert np.array_equal(task.control_weights(), np.full(12, 1e-8))
+def test_control_cost_weights_are_a2_per_dof(dog_task):
+    assert np.array_equal(dog_task.control_weights(), np.full(12, 1e-8))
 
 
 # --- bad input ----------------------------------------------------------------------------------------------
 
 
-def test_wrong_shapes_and_nan_raise_clear_value_errors(task):
-    n = task.dmp_config.n_steps
+def test_wrong_shapes_and_nan_raise_clear_value_errors(dog_task):
+    n = dog_task.dmp_config.n_steps
     with pytest.raises(ValueError, match="shape"):
-        task.simulate(np.zeros((12, 49)))
+        dog_task.simulate(np.zeros((12, 49)))
     with pytest.raises(ValueError, match="shape"):
-        task.simulate(np.zeros((n - 1, 12, 50)))
-    bad = task.initial_theta()
+        dog_task.simulate(np.zeros((n - 1, 12, 50)))
+    bad = dog_task.initial_theta()
     bad[3, 7] = np.nan
     with pytest.raises(ValueError, match="NaN"):
-        task.simulate(bad)
+        dog_task.simulate(bad)
     with pytest.raises(ValueError, match="shape"):
-        task.sim.rollout(np.zeros((10, 11)))
+        dog_task.sim.rollout(np.zeros((10, 11)))
     with pytest.raises(ValueError, match="NaN"):
-        task.sim.rollout(np.full((10, 12), np.nan))
+        dog_task.sim.rollout(np.full((10, 12), np.nan))
     with pytest.raises(ValueError):
         D.state_costs(np.zeros(3), np.zeros(4), np.zeros((3, 12)))
     # through the executor path a bad request is a failed roll-out naming the error, not a crash
-    res = run_rollout(task, RolloutRequest("r", 0, 0, bad, np.zeros((n, 12, 50))))
+    res = run_rollout(dog_task, RolloutRequest("r", 0, 0, bad, np.zeros((n, 12, 50))))
     assert res.status == "failed" and "ValueError" in res.message and "NaN" in res.message
 
 
 # --- learning loop and benchmark helpers ------------------------------------------------------------------
 
 
-def test_one_update_with_the_core_learner_and_reuse(task):
+def test_one_update_with_the_core_learner_and_reuse(dog_task):
     from pi2_ros.bench.dog import trials_to_fraction
     from pi2_ros.config import build_learner, resolve
     from pi2_ros.core.executors import SerialExecutor
@@ -223,7 +216,7 @@ def test_one_update_with_the_core_learner_and_reuse(task):
     # the dog's recommended settings (mirrored legs), with a smaller noise and budget
     cfg = resolve("dog", "pi2", {"sigma": [100.0, 400.0, 400.0] * 4, "decay": 0.95, "n_updates": 2,
                                  "n_rollouts": 4, "n_reuse": 2})
-    learner = build_learner(cfg, task, SerialExecutor(task))
+    learner = build_learner(cfg, dog_task, SerialExecutor(dog_task))
     curve = learner.learn()
     assert len(curve) == 3 and np.all(np.isfinite(curve))
     assert learner.curve_rollouts == [0, 4, 6]
@@ -231,7 +224,7 @@ def test_one_update_with_the_core_learner_and_reuse(task):
     from pi2_sim.dog import MIRROR_SIGN, MIRROR_SOURCE
 
     theta = learner.theta
-    assert not np.array_equal(theta, task.initial_theta())
+    assert not np.array_equal(theta, dog_task.initial_theta())
     assert np.array_equal(theta, theta[list(MIRROR_SOURCE)] * np.array(MIRROR_SIGN)[:, None])
     assert trials_to_fraction(np.array([10.0, 8.0, 3.0, 2.0]), np.array([0, 10, 15, 20]), 2.0) == 15
     assert trials_to_fraction(np.array([10.0, 12.0]), np.array([0, 10]), 10.0) is None
@@ -260,9 +253,9 @@ def test_bench_runs_the_tuned_settings_and_reports_the_landing(tmp_path):
     assert bench.run(parser.parse_args([*argv, "--first-seed", "100"])) == 2  # a tuning seed: refused
 
 
-def test_landing_is_robust_to_small_node_changes(task):
+def test_landing_is_robust_to_small_node_changes(dog_task):
     # docs/dog.md: every node parameter moved alone by +-0.02 rad (times +-4 ms) keeps the straddle
-    res = demo.node_sensitivity(task.sim, delta=0.02)
+    res = demo.node_sensitivity(dog_task.sim, delta=0.02)
     assert len(res) == 2 * len(demo.DEMO_NODES.__dataclass_fields__)
     for r in res:
         assert r["hind_x"] < D.NEAR_EDGE_X, r

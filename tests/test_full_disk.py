@@ -12,8 +12,9 @@ import pytest
 
 pytest.importorskip("rclpy")
 
+from rosprocs import start_executor, start_learner
 from test_recording import sample_messages, write_bag
-from test_recover import executor, learner, shm_clean, shm_segments
+from test_recover import KILLED
 
 from pi2_ros.cli import main
 from pi2_ros.recording.reader import open_bag
@@ -38,16 +39,12 @@ def small_disk(tmp_path):
         subprocess.run(["umount", "-l", str(mount)], capture_output=True, timeout=30)
 
 
-def test_a_full_disk_stops_the_run_with_one_line_and_a_valid_bag(small_disk, tmp_path):
+def test_a_full_disk_stops_the_run_with_one_line_and_a_valid_bag(after_sigkill, small_disk, procs, tmp_path):
     bag = small_disk / "run"
-    before = shm_segments()
-    ex = executor(tmp_path)
-    try:
-        ln = learner(tmp_path, "learner", n_updates=100000, bag=bag)
-        code = ln.wait(240)
-    finally:
-        ex.stop()
-        shm_clean(before)
+    procs.append(start_executor(tmp_path, "ex0"))
+    ln = start_learner(tmp_path, **KILLED, n_updates=100000, bag=bag)
+    procs.append(ln)
+    code = ln.wait(240)
     output = ln.output()
     assert code == 1, output
     errors = [line for line in output.splitlines() if "[ERROR]" in line]

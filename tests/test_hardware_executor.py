@@ -34,8 +34,7 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 from rcl_interfaces.msg import Log  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.node import Node  # noqa: E402
+from rosnodes import SpinningNode  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Empty  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
@@ -99,13 +98,11 @@ def _request(task_params: dict, rollout: int, theta: np.ndarray | None = None, e
     return request_to_msg(core, ctx), core, task
 
 
-class Operator:
+class Operator(SpinningNode):
     """The test's node: requests, results, what is sent to the controller, joint states, operator topics."""
 
     def __init__(self, context) -> None:
-        self.node = Node("hw_test_operator", context=context)
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(self.node)
+        super().__init__("hw_test_operator", context)
         self.results: list[RolloutResult] = []
         self.trajectories: list[JointTrajectory] = []
         self.states: list[tuple[float, np.ndarray]] = []
@@ -124,14 +121,6 @@ class Operator:
 
     def _on_state(self, m: JointState) -> None:
         self.states.append((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, np.array(m.position)))
-
-    def spin_until(self, condition, timeout: float) -> bool:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if condition():
-                return True
-            self.executor.spin_once(timeout_sec=0.01)
-        return bool(condition())
 
     def spin_for(self, seconds: float) -> None:
         self.spin_until(lambda: False, seconds)
@@ -167,10 +156,6 @@ class Operator:
             logs = "\n".join(p.output() for p in self.watched)
             raise AssertionError(f"no result for roll-out {rollout}\n{logs}")
         return found()[0]
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
 
 
 @pytest.fixture

@@ -22,9 +22,10 @@ import numpy as np
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
+from rosnodes import Watcher, wait_learner  # noqa: E402
 from rosprocs import node_argv, start_executor, start_learner  # noqa: E402
 from test_training_ros import RUN as BASE_RUN  # noqa: E402
-from test_training_ros import Watcher, _wait_learner, in_process_curve  # noqa: E402
+from test_training_ros import in_process_curve  # noqa: E402
 
 from pi2_msgs import msg  # noqa: E402
 from pi2_ros.contract import CONTRACT_VERSION, batch_requests  # noqa: E402
@@ -113,21 +114,6 @@ def _result(r: msg.RolloutRequest, executor_id: str, **fields) -> msg.RolloutRes
     return msg.RolloutResult(**{**base, **fields})
 
 
-@pytest.fixture
-def watcher(ros_context):
-    w = Watcher(ros_context)
-    yield w
-    w.close()
-
-
-@pytest.fixture
-def procs():
-    started: list[NodeProcess] = []
-    yield started
-    for p in started:
-        p.stop()
-
-
 def run_beside(tmp_path, watcher: Watcher, procs: list, rogue: Rogue | None, refused: tuple[str, ...] = (),
                executors=(REAL,), **params) -> str:
     """Run RUN with ``rogue`` on the domain from the start; the executors start once the learner's log says
@@ -142,7 +128,7 @@ def run_beside(tmp_path, watcher: Watcher, procs: list, rogue: Rogue | None, ref
                        f"{refused}", procs)
     started = [start_executor(tmp_path, e) for e in executors]
     procs += started
-    assert _wait_learner(watcher, learner, procs) == 0, learner.output()
+    assert wait_learner(watcher, learner, procs) == 0, learner.output()
     watcher.spin_until(lambda: len(watcher.updates) >= RUN["n_updates"], 60, "every update", procs)
     assert [u.noiseless_cost for u in watcher.updates] == reference(), learner.output()
     for p in started:
@@ -229,7 +215,7 @@ def test_a_batch_longer_than_the_heartbeat_timeout_does_not_get_its_executor_dec
     slow = NodeProcess("slow", [sys.executable, str(NODES / "slow_executor.py"), "slow", "0.4"],
                        log_path=tmp_path / "slow.log")
     procs.append(slow)
-    assert _wait_learner(watcher, learner, procs) == 0, learner.output()
+    assert wait_learner(watcher, learner, procs) == 0, learner.output()
     out = learner.output()
     assert "considered dead" not in out and "reissuing" not in out, out
     assert "0 reissued" in out, out
@@ -336,7 +322,7 @@ def test_a_second_run_with_the_same_run_id_refuses_to_start(tmp_path, watcher, p
     assert second.wait(120) == 1, second.output()
     assert "not starting: another live run on this ROS domain has run id 'hostile'" in second.output()
     procs.append(start_executor(tmp_path, REAL))
-    assert _wait_learner(watcher, first, procs) == 0, first.output()
+    assert wait_learner(watcher, first, procs) == 0, first.output()
     assert [u.noiseless_cost for u in watcher.updates] == reference()
 
 

@@ -66,12 +66,18 @@ def sample_messages(n_updates: int = 3) -> list[tuple[str, object]]:
     return out
 
 
+def record_trials(rec: BagRecorder, messages: list[tuple[str, object]]) -> BagRecorder:
+    """Record ``messages`` as the learner does: a trial ends after every message but a request."""
+    for topic, m in messages:
+        rec.record(topic, m)
+        if topic != REQUESTS:
+            rec.end_trial()
+    return rec
+
+
 def write_bag(path: Path, messages: list[tuple[str, object]]) -> None:
     with BagRecorder(path) as rec:
-        for topic, m in messages:
-            rec.record(topic, m)
-            if topic != REQUESTS:
-                rec.end_trial()
+        record_trials(rec, messages)
 
 
 def test_bag_is_rosbag2_mcap_and_an_independent_reader_gets_every_message_back(tmp_path):
@@ -139,11 +145,7 @@ def test_end_trial_makes_everything_recorded_so_far_durable(tmp_path):
     from mcap.stream_reader import StreamReader
 
     sent = sample_messages(2)
-    rec = BagRecorder(tmp_path / "open")
-    for topic, m in sent:
-        rec.record(topic, m)
-        if topic != REQUESTS:
-            rec.end_trial()
+    rec = record_trials(BagRecorder(tmp_path / "open"), sent)
     copy = tmp_path / "copy.mcap"
     shutil.copy(rec.mcap_path, copy)  # the file as a killed process would leave it
     n = 0

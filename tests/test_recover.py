@@ -4,9 +4,6 @@ turns its bag into a complete valid one, saying how many messages it kept."""
 from __future__ import annotations
 
 import shutil
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 
@@ -14,67 +11,27 @@ pytest.importorskip("rclpy")
 
 from mcap.records import Message
 from mcap.stream_reader import StreamReader
-from test_recording import sample_messages
+from rosprocs import start_executor, start_learner
+from test_recording import record_trials, sample_messages
 
 from pi2_ros.cli import main
-from pi2_ros.processes import NodeProcess
 from pi2_ros.recording.reader import BagError, open_bag
 from pi2_ros.recording.recorder import BagRecorder
 from pi2_ros.recording.recover import recover
 from pi2_ros.recording.run import load_run
-from pi2_ros.topics import REQUESTS, RESULT_BATCHES, RESULTS, UPDATES
+from pi2_ros.topics import RESULT_BATCHES, RESULTS, UPDATES
+
+# the learner of every run here: the 2-DOF arm, run id "killed"
+KILLED = {"task_params": '{"n_dofs": 2}', "run_id": "killed", "seed": 5}
 
 
-def executor(tmp_path: Path, name: str = "ex0") -> NodeProcess:
-    code = "import sys; from pi2_sim.executor_node import main_arm; sys.exit(main_arm())"
-    return NodeProcess(name, [sys.executable, "-c", code, "--ros-args", "-p", f"executor_id:={name}",
-                              "-p", "heartbeat_period:=0.2"], log_path=tmp_path / f"{name}.log")
-
-
-def learner(tmp_path: Path, name: str, **params: object) -> NodeProcess:
-    args = ["-p", 'task_params:="{\\"n_dofs\\": 2}"', "-p", "run_id:=killed", "-p", "seed:=5"]
-    for k, v in params.items():
-        args += ["-p", f"{k}:={v}"]
-    code = "import sys; from pi2_ros.learner_node import main; sys.exit(main())"
-    argv = [sys.executable, "-c", code, "--ros-args", *args]
-    return NodeProcess(name, argv, log_path=tmp_path / f"{name}.log")
-
-
-SHM = Path("/dev/shm")
-
-
-def shm_segments() -> set[str]:
-    return {p.name.removesuffix("_el") for p in SHM.glob("fastrtps_*")}
-
-
-def shm_clean(before: set[str]) -> None:
-    """Remove the Fast DDS shared-memory segments a SIGKILLed process left behind: ``fastdds shm clean``,
-    then any segment new since ``before`` that no live process maps (shm clean leaves port segments)."""
-    fastdds = Path(sys.prefix) / "bin" / "fastdds"
-    subprocess.run([str(fastdds), "shm", "clean"], capture_output=True, timeout=30)
-    mapped = set()
-    for maps in Path("/proc").glob("[0-9]*/maps"):
-        try:
-            mapped |= {line.rsplit("/", 1)[1] for line in maps.read_text().splitlines()
-                       if "/dev/shm/fastrtps_" in line}
-        except OSError:
-            continue
-    for name in shm_segments() - before - mapped:
-        for path in (SHM / name, SHM / f"{name}_el", SHM / f"sem.{name}_mutex"):
-            path.unlink(missing_ok=True)
-
-
-def test_killed_learner_loses_at_most_the_trial_in_flight(tmp_path, capsys):
+def test_killed_learner_loses_at_most_the_trial_in_flight(after_sigkill, procs, tmp_path, capsys):
     bag = tmp_path / "killed"
-    before = shm_segments()
-    ex = executor(tmp_path)
-    try:
-        ln = learner(tmp_path, "learner", n_updates=100000, bag=bag)
-        assert ln.wait_for_output("update 4/", 60), ln.output()
-        ln.kill()
-    finally:
-        ex.stop()
-        shm_clean(before)
+    procs.append(start_executor(tmp_path, "ex0"))
+    ln = start_learner(tmp_path, **KILLED, n_updates=100000, bag=bag)
+    procs.append(ln)
+    assert ln.wait_for_output("update 4/", 60), ln.output()
+    ln.kill()
     logged = [line for line in ln.output().splitlines() if "noiseless cost" in line and "update " in line]
     last_logged = int(logged[-1].split("update ")[1].split("/")[0])  # updates done, as the learner said
 
@@ -122,11 +79,7 @@ def _complete_messages_before(data: bytes) -> int:
 
 def test_recover_keeps_every_complete_trial_wherever_the_file_was_cut(tmp_path):
     sent = sample_messages(3)
-    rec = BagRecorder(tmp_path / "src")
-    for topic, m in sent:
-        rec.record(topic, m)
-        if topic != REQUESTS:
-            rec.end_trial()
+    rec = record_trials(BagRecorder(tmp_path / "src"), sent)
     data = rec.mcap_path.read_bytes()  # as left by a killed process (no close)
     rec.close()
     for fraction in (0.2, 0.45, 0.7, 0.99, 1.0):

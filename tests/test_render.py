@@ -8,19 +8,11 @@ import pytest
 pytest.importorskip("pybullet")
 
 from pi2_sim import render
-from pi2_sim.dog import DogTask
 
 
-@pytest.fixture(scope="module")
-def task():
-    t = DogTask()
-    yield t
-    t.close()
-
-
-def test_frames_at_times_show_the_dog_moving(task):
+def test_frames_at_times_show_the_dog_moving(dog_task):
     frames, meas = render.render_dog_frames(
-        task.initial_theta(), times=(0.0, 0.55, 2.0), width=96, height=72, task=task
+        dog_task.initial_theta(), times=(0.0, 0.55, 2.0), width=96, height=72, task=dog_task
     )
     assert len(frames) == 3
     for f in frames:
@@ -30,8 +22,8 @@ def test_frames_at_times_show_the_dog_moving(task):
     assert meas["across"] == 0.0  # the demonstration straddles
 
 
-def test_strip_png_and_mp4_are_written(tmp_path, task):
-    theta = task.initial_theta()
+def test_strip_png_and_mp4_are_written(tmp_path, dog_task):
+    theta = dog_task.initial_theta()
     png = render.render_dog_strip(theta, theta, tmp_path / "strip.png", times=(0.0, 2.0))
     assert png.stat().st_size > 1000 and png.read_bytes()[:4] == b"\x89PNG"
     pytest.importorskip("imageio_ffmpeg")
@@ -40,6 +32,6 @@ def test_strip_png_and_mp4_are_written(tmp_path, task):
     assert b"ftyp" in mp4.read_bytes()[:32]
 
 
-def test_report_form_one_row_strip(tmp_path, task):
-    png = render.render_strip(task, task.initial_theta(), tmp_path / "one.png", times=(0.0, 2.0))
+def test_report_form_one_row_strip(tmp_path, dog_task):
+    png = render.render_strip(dog_task, dog_task.initial_theta(), tmp_path / "one.png", times=(0.0, 2.0))
     assert png.stat().st_size > 1000

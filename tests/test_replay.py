@@ -16,7 +16,9 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from test_recover import executor, learner, shm_clean, shm_segments
+import shm
+from rosprocs import start_executor, start_learner
+from test_recover import KILLED
 
 from pi2_ros.processes import NodeProcess
 from pi2_ros.recording.reader import open_bag
@@ -30,14 +32,13 @@ REPO = Path(__file__).resolve().parent.parent
 def ros_bag(tmp_path_factory):
     """A bag recorded by a real training over ROS (2-DOF arm, 4 updates)."""
     tmp = tmp_path_factory.mktemp("replay")
-    before = shm_segments()
-    ex = executor(tmp)
-    try:
-        ln = learner(tmp, "learner", n_updates=4, bag=tmp / "run")
-        assert ln.wait(60) == 0, ln.output()
-    finally:
-        ex.stop()
-        shm_clean(before)
+    with shm.cleaned_after():
+        ex = start_executor(tmp, "ex0")
+        try:
+            ln = start_learner(tmp, **KILLED, n_updates=4, bag=tmp / "run")
+            assert ln.wait(60) == 0, ln.output()
+        finally:
+            ex.stop()
     return tmp / "run"
 
 

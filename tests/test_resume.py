@@ -10,7 +10,8 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from test_recover import executor, shm_clean, shm_segments
+from rosprocs import start_executor, start_learner
+from test_recover import KILLED
 
 from pi2_ros.config import RunConfig, build_learner
 from pi2_ros.contract import RequestContext, request_to_msg, result_to_msg
@@ -72,28 +73,24 @@ def test_resume_refuses_a_learner_that_is_not_the_recorded_one():
 
 
 def _learner(tmp_path: Path, name: str, **params: object):
-    from test_recover import learner
-
-    return learner(tmp_path, name, n_updates=8, **params)
+    return start_learner(tmp_path, name, **KILLED, n_updates=8, **params)
 
 
-def test_resumed_run_over_ros_equals_the_uninterrupted_run(tmp_path, capsys):
+def test_resumed_run_over_ros_equals_the_uninterrupted_run(after_sigkill, procs, tmp_path, capsys):
     from pi2_ros.cli import main
 
-    before = shm_segments()
-    ex = executor(tmp_path)
-    try:
-        full = _learner(tmp_path, "full", bag=tmp_path / "full")
-        assert full.wait(60) == 0, full.output()
-        killed = _learner(tmp_path, "killed", bag=tmp_path / "killed")
-        assert killed.wait_for_output("update 3/", 60), killed.output()
-        killed.kill()
-        assert main(["bag", "recover", str(tmp_path / "killed")]) == 0
-        resumed = _learner(tmp_path, "resumed", bag=tmp_path / "resumed", resume_from=tmp_path / "killed")
-        assert resumed.wait(60) == 0, resumed.output()
-    finally:
-        ex.stop()
-        shm_clean(before)
+    procs.append(start_executor(tmp_path, "ex0"))
+    full = _learner(tmp_path, "full", bag=tmp_path / "full")
+    procs.append(full)
+    assert full.wait(60) == 0, full.output()
+    killed = _learner(tmp_path, "killed", bag=tmp_path / "killed")
+    procs.append(killed)
+    assert killed.wait_for_output("update 3/", 60), killed.output()
+    killed.kill()
+    assert main(["bag", "recover", str(tmp_path / "killed")]) == 0
+    resumed = _learner(tmp_path, "resumed", bag=tmp_path / "resumed", resume_from=tmp_path / "killed")
+    procs.append(resumed)
+    assert resumed.wait(60) == 0, resumed.output()
     assert "resuming run killed from" in resumed.output()
     a, k, b = load_run(tmp_path / "full"), load_run(tmp_path / "killed"), load_run(tmp_path / "resumed")
     assert 3 <= len(k.updates) < 8

@@ -4,26 +4,23 @@ from __future__ import annotations
 
 import signal
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
-from rclpy.node import Node  # noqa: E402
+from rosnodes import wait_learner  # noqa: E402
 from rosprocs import start_executor, start_learner  # noqa: E402
 
 from pi2_msgs import msg  # noqa: E402
 from pi2_msgs.msg import (  # noqa: E402
-    PolicyUpdate,
     RolloutRequest,
     RolloutRequestBatch,
     RolloutResult,
-    RolloutResultBatch,
 )
 from pi2_ros.config import build_learner  # noqa: E402
-from pi2_ros.contract import CONTRACT_VERSION, RequestContext, batch_requests, request_to_msg  # noqa: E402
+from pi2_ros.contract import CONTRACT_VERSION, RequestContext, request_to_msg  # noqa: E402
 from pi2_ros.core.executors import SerialExecutor  # noqa: E402
 from pi2_ros.core.task import RolloutRequest as CoreRequest  # noqa: E402
 from pi2_ros.learner_node import default_parameters, run_config_from_parameters  # noqa: E402
@@ -33,10 +30,7 @@ from pi2_ros.tasks import make_task  # noqa: E402
 from pi2_ros.topics import (  # noqa: E402
     REQUEST_BATCHES,
     REQUESTS,
-    RESULT_BATCHES,
-    RESULTS,
     UPDATES,
-    UPDATES_QOS,
     WORK_QOS,
 )
 
@@ -53,97 +47,12 @@ def in_process_curve(**params) -> tuple[list[float], np.ndarray]:
     return curve, learner.theta
 
 
-class Watcher:
-    """An in-process node that records the policy updates, requests and results on the graph."""
-
-    def __init__(self, context) -> None:
-        self.node = Node("pi2_test_watcher", context=context)
-        self.executor = rclpy.executors.SingleThreadedExecutor(context=context)
-        self.executor.add_node(self.node)
-        self.updates: list[PolicyUpdate] = []
-        self.requests: list[RolloutRequest] = []
-        self.results: list[RolloutResult] = []
-        self.node.create_subscription(PolicyUpdate, UPDATES, self.updates.append, UPDATES_QOS)
-        self.node.create_subscription(RolloutRequest, REQUESTS, self.requests.append, WORK_QOS)
-        self.node.create_subscription(RolloutResult, RESULTS, self.results.append, WORK_QOS)
-        # the learner sends batches, executors answer them with batches: every roll-out is one entry here
-        self.request_batches: list[RolloutRequestBatch] = []
-        self.request_sizes: list[list[tuple[int, int]]] = []
-        self.result_batches: list[RolloutResultBatch] = []
-        self.node.create_subscription(RolloutRequestBatch, REQUEST_BATCHES, self._on_request_batch, WORK_QOS)
-        self.node.create_subscription(RolloutResultBatch, RESULT_BATCHES, self._on_result_batch, WORK_QOS)
-
-    def _on_request_batch(self, m: RolloutRequestBatch) -> None:
-        self.request_batches.append(m)
-        # as sent: (theta length, dmp n_dofs) of every request, before batch_requests fills them in
-        self.request_sizes.append([(len(r.theta), r.dmp.n_dofs) for r in m.requests])
-        self.requests.extend(batch_requests(m))
-
-    def _on_result_batch(self, m: RolloutResultBatch) -> None:
-        self.result_batches.append(m)
-        self.results.extend(m.results)
-
-    def spin_until(self, condition, timeout: float, what: str, procs=()) -> None:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if condition():
-                return
-            self.executor.spin_once(timeout_sec=0.02)
-        logs = "\n".join(f"--- {p.name}:\n{p.output()[-3000:]}" for p in procs)
-        raise AssertionError(f"timed out waiting for {what}\n{logs}")
-
-    def exchange(self, send, answered, timeout: float, what: str, procs=(), every: float = 1.0) -> None:
-        """Call ``send()`` now and every ``every`` s until ``answered()`` (a handshake over the graph)."""
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            send()
-            end = min(deadline, time.monotonic() + every)
-            while time.monotonic() < end:
-                if answered():
-                    return
-                self.executor.spin_once(timeout_sec=0.02)
-        logs = "\n".join(f"--- {p.name}:\n{p.output()[-3000:]}" for p in procs)
-        raise AssertionError(f"timed out waiting for {what}\n{logs}")
-
-    def matched(self, topic: str) -> bool:
-        return self.node.count_publishers(topic) >= 1
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-
-
-@pytest.fixture
-def watcher(ros_context):
-    w = Watcher(ros_context)
-    yield w
-    w.close()
-
-
-@pytest.fixture
-def procs():
-    started: list[NodeProcess] = []
-    yield started
-    for p in started:
-        p.stop()
-
-
-def _wait_learner(watcher, learner, procs, timeout=120) -> int:
-    watcher.spin_until(lambda: not learner.alive(), timeout, "the learner to finish", procs)
-    code = learner.wait()
-    # Drain what is still in flight to the watcher.
-    end = time.monotonic() + 0.5
-    while time.monotonic() < end:
-        watcher.executor.spin_once(timeout_sec=0.02)
-    return code
-
-
 def test_training_over_ros_with_two_executors_equals_in_process(tmp_path, watcher, procs):
     learner = start_learner(tmp_path, **RUN, min_executors=2)
     procs.append(learner)
     watcher.spin_until(lambda: watcher.matched(UPDATES), 30, "the learner's update publisher", procs)
     procs += [start_executor(tmp_path, "arm_a"), start_executor(tmp_path, "arm_b")]
-    assert _wait_learner(watcher, learner, procs) == 0, learner.output()
+    assert wait_learner(watcher, learner, procs) == 0, learner.output()
     curve, theta = in_process_curve(**RUN)
     got = [u.noiseless_cost for u in watcher.updates]
     assert len(got) == RUN["n_updates"]
@@ -178,7 +87,7 @@ def test_executor_killed_mid_update_changes_nothing(after_sigkill, tmp_path, wat
     a.signal_group(signal.SIGSTOP)
     assert learner.wait_for_output("reissuing", 60), learner.output()
     a.kill()
-    assert _wait_learner(watcher, learner, procs) == 0, learner.output()
+    assert wait_learner(watcher, learner, procs) == 0, learner.output()
     curve, _ = in_process_curve(**params)
     assert [u.noiseless_cost for u in watcher.updates] == curve[1:]
     out = learner.output()
@@ -209,7 +118,7 @@ def test_nan_costs_are_refused_and_reissued(tmp_path, watcher, procs):
     bad = NodeProcess("nan_executor", [sys.executable, str(NODES / "nan_executor.py")],
                       log_path=tmp_path / "nan.log")
     procs += [bad, start_executor(tmp_path, "arm_good")]
-    assert _wait_learner(watcher, learner, procs) == 0, learner.output()
+    assert wait_learner(watcher, learner, procs) == 0, learner.output()
     assert "answered" in bad.output(), "the NaN executor never got work: the test proves nothing"
     assert "state_costs holds a non-finite value (nan)" in learner.output()
     curve, _ = in_process_curve(**params)
