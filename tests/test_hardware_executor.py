@@ -126,7 +126,9 @@ class Operator(SpinningNode):
         self.spin_until(lambda: False, seconds)
 
     def wait_for_executor(self, executor: NodeProcess, robot: NodeProcess | None = None) -> None:
-        """The graph is connected both ways and the executor says it sees the controller and joint states."""
+        """The graph is connected both ways and the executor says it sees the controller and joint states.
+        From then on ``executor`` is the one diagnosed when a result is missing."""
+        self.watched[:] = [executor]
         pubs = [self.requests, self.abort_pub]
         # Counts alone could be met by another run's nodes sharing the domain: ask for our executor by name.
         n = self.node
@@ -232,7 +234,6 @@ def test_rollouts_end_to_end_with_return_to_start_limits_and_malformed(tmp_path,
     executor = _node_process("hardware_executor", HW, tmp_path,
                              "return_velocity:=4.0", "return_min_duration:=0.3")
     try:
-        operator.watched.append(executor)
         operator.wait_for_executor(executor, robot)
 
         # 1. The noiseless roll-out from the start: one trajectory, measured cost ~ simulated cost.
@@ -343,7 +344,6 @@ def test_abort_stops_motion_and_refuses_until_armed_at_the_console(tmp_path, ope
     executor = _node_process("hardware_executor", HW, tmp_path, _task_params(SLOW),
                              "return_velocity:=4.0", "return_min_duration:=0.3")
     try:
-        operator.watched.append(executor)
         operator.wait_for_executor(executor, robot)
         msg, _, task = _request(SLOW, 0)
         operator.send(msg)
@@ -414,7 +414,6 @@ def test_stopping_the_executor_mid_rollout_holds_the_robot(tmp_path, operator):
     robot = _node_process("fake_robot", "pi2_ros.fake_robot", tmp_path)
     executor = _node_process("hardware_executor", HW, tmp_path, _task_params(SLOW))
     try:
-        operator.watched.append(executor)
         operator.wait_for_executor(executor, robot)
         msg, _, _ = _request(SLOW, 0)
         operator.send(msg)
@@ -459,7 +458,6 @@ def test_only_the_operator_at_the_console_arms_and_gives_the_go_ahead(tmp_path, 
                              "confirm_each_rollout:=true", "confirm_timeout:=3.0")
     rogue = Rogue(operator)
     try:
-        operator.watched.append(executor)
         operator.wait_for_executor(executor, robot)
         assert operator.spin_until(rogue.connected, 30)
         assert len(_codes(executor, "arm")) == 1 and "DISARMED (not armed at start-up" in executor.output()
@@ -534,7 +532,6 @@ def test_missing_stale_and_incomplete_joint_states_are_refused(tmp_path, operato
     executor = _node_process("hardware_executor", HW, tmp_path, "joint_state_timeout:=0.3",
                              "start_timeout:=1.0")
     try:
-        operator.watched.append(executor)
         operator.wait_for_executor(executor)
         assert operator.spin_until(lambda: operator.state_pub.get_subscription_count() >= 2, 30)
 
@@ -592,7 +589,6 @@ def test_cost_is_measured_and_tracking_error_stops(tmp_path, operator):
     executor = _node_process("hardware_executor", HW, tmp_path,
                              "tracking_tolerance:=0.1", "return_velocity:=2.0", "return_min_duration:=0.3")
     try:
-        operator.watched.append(executor)
         operator.wait_for_executor(executor, robot)
         # The 0.5 s roll-out peaks at ~5.7 rad/s: a 30 ms lag is ~0.17 rad behind, beyond 0.1 rad.
         msg, _, _ = _request(PARAMS_2DOF, 0)
@@ -608,7 +604,6 @@ def test_cost_is_measured_and_tracking_error_stops(tmp_path, operator):
         executor = _node_process("hardware_executor_slow", HW, tmp_path, _task_params(slow),
                                  "tracking_tolerance:=0.1", "return_velocity:=2.0",
                                  "return_min_duration:=0.3")
-        operator.watched[:] = [executor]
         operator.wait_for_executor(executor, robot)
         msg, core, task = _request(slow, 1, return_trajectory=True)
         operator.send(msg)
@@ -660,7 +655,6 @@ def test_a_learner_trains_through_the_hardware_executor_and_records_its_bag(tmp_
     bag = tmp_path / "bag"
     learner = None
     try:
-        operator.watched.append(executor)
         operator.wait_for_executor(executor, robot)
         assert operator.spin_until(lambda: _codes(executor, "arm"), 10), executor.output()
         executor.type_line(f"arm {_codes(executor, 'arm')[0]}")

@@ -10,6 +10,15 @@ def keys(n: int) -> list[tuple[str, int, int]]:
     return [("run", 0, i) for i in range(n)]
 
 
+def queued_at_robot(n: int, timeout: float = 10.0) -> tuple[RolloutDeadlines, list[tuple[str, int, int]]]:
+    """Deadlines of ``timeout`` s with ``n`` roll-outs sent at t = 0 to "robot", and their keys."""
+    d = RolloutDeadlines(timeout)
+    ks = keys(n)
+    for k in ks:
+        d.sent(k, "robot", 0.0)
+    return d, ks
+
+
 def test_ordinary_executors_time_roll_outs_from_their_send():
     d = RolloutDeadlines(10.0)
     d.status("sim", 0.0, serial=False)
@@ -43,10 +52,7 @@ def test_a_serial_executor_working_through_a_long_queue_never_times_out():
 
 
 def test_a_started_roll_out_times_out_from_its_start_and_a_stuck_queue_is_bounded():
-    d = RolloutDeadlines(10.0)
-    ks = keys(3)
-    for k in ks:
-        d.sent(k, "robot", 0.0)
+    d, ks = queued_at_robot(3)
     d.status("robot", 5.0, serial=True, active=ks[0])
     assert d.deadline(ks[0]) == 15.0
     # Queued behind it: 10 s for itself and for each ahead of it, from the latest progress (the start).
@@ -59,10 +65,7 @@ def test_a_started_roll_out_times_out_from_its_start_and_a_stuck_queue_is_bounde
 
 
 def test_waiting_for_the_operator_restarts_the_clock_and_a_reissue_replaces_the_send():
-    d = RolloutDeadlines(10.0)
-    ks = keys(2)
-    for k in ks:
-        d.sent(k, "robot", 0.0)
+    d, ks = queued_at_robot(2)
     d.status("robot", 1.0, serial=True, active=ks[0], awaiting_operator=True)
     d.status("robot", 30.0, serial=True, active=ks[0], awaiting_operator=True)  # the operator takes a while
     assert d.expired(35.0) == [] and d.deadline(ks[0]) == 40.0 and d.deadline(ks[1]) == 30.0 + 20.0
@@ -75,10 +78,7 @@ def test_waiting_for_the_operator_restarts_the_clock_and_a_reissue_replaces_the_
 
 
 def test_a_reissued_roll_out_ahead_does_not_bring_the_queue_deadlines_forward():
-    d = RolloutDeadlines(3.0)
-    ks = keys(4)
-    for k in ks:
-        d.sent(k, "robot", 0.0)
+    d, ks = queued_at_robot(4, 3.0)
     d.status("robot", 0.5, serial=True, active=ks[0])
     before = {k: d.deadline(k) for k in ks[1:]}
     assert [k for k, _ in d.expired(3.6)] == [ks[0]]  # the running one, slower than 3 s
