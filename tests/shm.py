@@ -38,7 +38,7 @@ def remove_unmapped(names: set[str]) -> set[str]:
     """Delete the given Fast DDS segments (and their mutexes) that no live process maps; returns them."""
     removed = names - mapped()
     for name in removed:
-        for path in (SHM / name, SHM / f"{name}_el", SHM / f"sem.{name}_mutex"):
+        for path in (SHM / name, SHM / f"{name}_el", SHM / f"{name}_sl", SHM / f"sem.{name}_mutex"):
             path.unlink(missing_ok=True)
     return removed
 
