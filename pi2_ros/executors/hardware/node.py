@@ -39,14 +39,8 @@ from std_msgs.msg import Empty
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from pi2_msgs.msg import ExecutorStatus, RolloutRequest
-from pi2_ros.contract import (
-    CONTRACT_VERSION,
-    ContractError,
-    DmpDefinitions,
-    accept_request,
-    refused_result,
-    result_to_msg,
-)
+from pi2_ros import contract
+from pi2_ros.contract import CONTRACT_VERSION, ContractError
 from pi2_ros.core.task import RolloutResult, scores_joint_states
 from pi2_ros.executors.hardware.console import OperatorConsole
 from pi2_ros.executors.hardware.joint_states import JointStateBuffer
@@ -156,7 +150,7 @@ class HardwareExecutorNode(Node):
         self._ignored = {"not addressed to this executor": 0, "operator topic": 0}  # counts, for the log
         self._seen: dict[str, bool | None] = {"states": None, "controller": None}
         self._stopping = False
-        self._definitions = DmpDefinitions()
+        self._definitions = contract.DmpDefinitions()
 
         self._status = self.create_publisher(ExecutorStatus, STATUS, STATUS_QOS)
         self._announcing = threading.Lock()
@@ -350,8 +344,8 @@ class HardwareExecutorNode(Node):
             self._refuse(m, problem)
             return
         try:
-            request, context, task = accept_request(m, [self.task_name], lambda _name, _params: self.task,
-                                                  self._definitions)
+            request, context, task = contract.accept_request(
+                m, [self.task_name], lambda _name, _params: self.task, self._definitions)
         except ContractError as exc:
             self._refuse(m, str(exc))
             return
@@ -360,7 +354,7 @@ class HardwareExecutorNode(Node):
 
     def _refuse(self, m: RolloutRequest, reason: str) -> None:
         self.get_logger().warning(f"refused roll-out {m.update}/{m.rollout} of run {m.run_id!r}: {reason}")
-        self._results.publish(refused_result(m, self.executor_id, reason))
+        self._results.publish(contract.refused_result(m, self.executor_id, reason))
 
     # --- the worker -----------------------------------------------------------------------------------
 
@@ -403,7 +397,7 @@ class HardwareExecutorNode(Node):
         elif not result.message.startswith("cost from measured states"):
             log.error(f"roll-out {job.tag} FAILED: {result.message}")
         try:
-            self._results.publish(result_to_msg(result, self.executor_id, job.message.attempt,
+            self._results.publish(contract.result_to_msg(result, self.executor_id, job.message.attempt,
                                                 time.perf_counter() - job.received))
         except Exception as exc:  # the context is shut down (Ctrl-C during a roll-out): nobody to tell
             log.error(f"could not publish the result of roll-out {job.tag}: {exc!r}")
