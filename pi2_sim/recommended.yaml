@@ -263,29 +263,67 @@ dog:
   reinforce:
     '*':
       exploration: gaussian_episodic
-      algorithm_params: {learning_rate: 0.2648937098446583}
+      sigma: [100.0, 1000.0, 1000.0, 100.0, 1000.0, 1000.0, 100.0, 1000.0, 1000.0, 100.0, 1000.0, 1000.0]
+      schedule: exponential
+      decay: 0.85
+      floor: 0.0
+      n_reuse: 0
+      n_updates: 10
+      algorithm_params: {learning_rate: 3.0}
   gpomdp:
     '*':
       exploration: gaussian_episodic
-      algorithm_params: {learning_rate: 0.2648937098446583}
+      sigma: [100.0, 1000.0, 1000.0, 100.0, 1000.0, 1000.0, 100.0, 1000.0, 1000.0, 100.0, 1000.0, 1000.0]
+      schedule: exponential
+      decay: 0.85
+      floor: 0.0
+      n_reuse: 0
+      n_updates: 10
+      algorithm_params: {learning_rate: 3.0}
   enac:
     '*':
       exploration: gaussian_episodic
       algorithm_params: {learning_rate: 0.023999999999999997}
   pi2_cma:
     '*':
+      exploration: most_active
+      sigma: [50.0, 500.0, 500.0, 50.0, 500.0, 500.0, 50.0, 500.0, 500.0, 50.0, 500.0, 500.0]
+      schedule: linear
+      decay: 0.99
+      floor: 0.5
       n_reuse: 5
-      algorithm_params: {sigma_factor: 1.0, cov_rate: 0.01, decay: 0.99}
+      n_updates: 19
+      algorithm_params: {cov_rate: 0.01, decay: 1.0}
   pibb:
     '*':
+      exploration: most_active
+      sigma: [50.0, 500.0, 500.0, 50.0, 500.0, 500.0, 50.0, 500.0, 500.0, 50.0, 500.0, 500.0]
+      schedule: linear
+      decay: 0.99
+      floor: 0.5
       n_reuse: 0
-      algorithm_params: {sigma_factor: 1.5, cov_rate: 0.01, decay: 0.98}
+      n_updates: 10
+      algorithm_params: {cov_rate: 0.01, decay: 0.9}
   cmaes:
     '*':
-      algorithm_params: {sigma_factor: 1.0}
+      exploration: most_active
+      sigma: [50.0, 500.0, 500.0, 50.0, 500.0, 500.0, 50.0, 500.0, 500.0, 50.0, 500.0, 500.0]
+      schedule: linear
+      decay: 0.99
+      floor: 0.5
+      n_reuse: 0
+      n_updates: 10
+      algorithm_params: {}
   cmaes_sep:
     '*':
-      algorithm_params: {sigma_factor: 1.0}
+      exploration: most_active
+      sigma: [50.0, 500.0, 500.0, 50.0, 500.0, 500.0, 50.0, 500.0, 500.0, 50.0, 500.0, 500.0]
+      schedule: linear
+      decay: 0.99
+      floor: 0.5
+      n_reuse: 0
+      n_updates: 10
+      algorithm_params: {}
   pi2:
     '*':
       exploration: most_active

@@ -19,26 +19,33 @@ ARM2 = {"task_params": {"n_dofs": 2}}
 
 def test_the_recommended_settings_are_the_ones_the_benchmark_protocol_chose():
     """pi2 train / the learner node with no settings run what docs/benchmarks reports: every tuned
-    (updater, DOF count) of docs/benchmarks/tuned.json resolves to the protocol's run of that setting."""
+    (updater, DOF count) of docs/benchmarks/tuned.json, the arm's and the dog's, resolves to the protocol's
+    run of that setting."""
     import json
     from pathlib import Path
 
     from pi2_ros.bench import protocol
 
-    tuned = json.loads((Path(__file__).parents[1] / "docs/benchmarks/tuned.json").read_text())["viapoint"]
-    for d, table in tuned["results"].items():
-        task = make_task("viapoint", {"n_dofs": int(d)})
-        for algo, entry in table.items():
-            cfg = resolve("viapoint", algo, {"task_params": {"n_dofs": int(d)}, "seed": 3, "run_id": "r"})
-            ref = protocol.run_config("viapoint", {"n_dofs": int(d)}, algo, entry["chosen"], 3, task)
-            assert cfg.exploration.kind == ref.exploration.kind, (algo, d)
-            np.testing.assert_allclose(cfg.exploration.sigma, ref.exploration.sigma, rtol=1e-6)
-            assert (cfg.exploration.floor, cfg.exploration.schedule) == (ref.exploration.floor,
-                                                                         ref.exploration.schedule)
-            assert (cfg.learner.n_updates, cfg.learner.n_reuse) == (ref.learner.n_updates,
-                                                                     ref.learner.n_reuse)
-            for key, value in ref.algorithm_params.items():
-                np.testing.assert_allclose(cfg.algorithm_params[key], value, rtol=1e-6)
+    tuned = json.loads((Path(__file__).parents[1] / "docs/benchmarks/tuned.json").read_text())
+    cases = [("viapoint", {"n_dofs": int(d)}, algo, entry)
+             for d, table in tuned["viapoint"]["results"].items() for algo, entry in table.items()]
+    cases += [("dog", {}, algo, entry) for algo, entry in tuned["dog"]["results"].items()]
+    for name, params, algo, entry in cases:
+        task = make_task(name, params)
+        coupling = task.exploration_couplings()["mirror"] if name == "dog" else None  # the dog was tuned so
+        cfg = resolve(name, algo, {"task_params": params, "seed": 3, "run_id": "r"})
+        ref = protocol.run_config(name, params, algo, entry["chosen"], 3, task, coupling=coupling)
+        d = params.get("n_dofs")
+        assert cfg.exploration.kind == ref.exploration.kind, (algo, d)
+        np.testing.assert_allclose(cfg.exploration.sigma, ref.exploration.sigma, rtol=1e-6)
+        assert (cfg.exploration.floor, cfg.exploration.schedule) == (ref.exploration.floor,
+                                                                     ref.exploration.schedule)
+        assert (cfg.learner.n_updates, cfg.learner.n_reuse) == (ref.learner.n_updates,
+                                                                 ref.learner.n_reuse)
+        for key, value in ref.algorithm_params.items():
+            np.testing.assert_allclose(cfg.algorithm_params[key], value, rtol=1e-6)
+        assert (cfg.exploration.coupled_to, cfg.exploration.coupling_sign) == (
+            ref.exploration.coupled_to, ref.exploration.coupling_sign), (name, algo)
 
 
 def test_the_recommended_file_holds_what_the_tuning_chose_for_both_tasks(tmp_path):
