@@ -232,13 +232,16 @@ def _plot(entries: list[dict[str, Any]], out: Path, mirror: bool) -> Path:
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     for e in entries:
         curves, trials = np.array(e["curves"]), np.array(e["curve_trials"])
-        mean, std = curves.mean(axis=0), curves.std(axis=0, ddof=1)
-        (line,) = ax.plot(trials, mean, label=f"{e['algo'].upper()} ({len(curves)} runs)")
-        ax.fill_between(trials, mean - std, mean + std, color=line.get_color(), alpha=0.12)
+        # median and quartiles on a log scale: a run whose jump flips costs 10^5-10^6, and a mean +- std
+        # band of such heavy-tailed costs says little about the typical run
+        low, median, high = np.percentile(curves, [25, 50, 75], axis=0)
+        (line,) = ax.plot(trials, median, label=f"{e['algo'].upper()} ({len(curves)} runs)")
+        ax.fill_between(trials, low, high, color=line.get_color(), alpha=0.12)
     ax.axhline(entries[0]["initial_cost"], lw=0.8, color="k", ls=":", label="demonstration")
     ax.set_xlabel("number of roll-outs (trials)")
     ax.set_ylabel("cost of the noiseless roll-out")
-    ax.set_title(f"Dog jump, mean +-1 std ({'mirrored' if mirror else 'independent'} exploration)")
+    ax.set_yscale("log")
+    ax.set_title(f"Dog jump, median and quartiles ({'mirrored' if mirror else 'independent'} exploration)")
     ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
     fig.tight_layout()
