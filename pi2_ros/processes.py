@@ -21,6 +21,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
+from contextlib import AbstractContextManager
 from pathlib import Path
 
 __all__ = ["PARENT_ENV", "NodeProcess", "ros2_run_path", "watch_parent"]
@@ -72,7 +73,7 @@ def watch_parent(period: float = 0.5) -> None:
     threading.Thread(target=watch, name="watch_parent", daemon=True).start()
 
 
-class NodeProcess:
+class NodeProcess(AbstractContextManager):
     """A child process in a new session (its own process group), with its output going to a log file.
 
     Args:
@@ -177,9 +178,6 @@ class NodeProcess:
                 return text in self.output()
             time.sleep(0.02)
         return False
-
-    def __enter__(self) -> NodeProcess:
-        return self
 
     def __exit__(self, *exc: object) -> None:
         self.stop()

@@ -24,6 +24,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable, Sequence
+from contextlib import AbstractContextManager
 from pathlib import Path
 from typing import Any
 
@@ -129,7 +130,7 @@ def _plain(value: Any) -> Any:
     return str(value)
 
 
-class Farm:
+class Farm(AbstractContextManager):
     """N executor processes (``pi2_ros executor`` serving ``task``), on this machine or on emulated hosts;
     stopped by :meth:`close`.
 
@@ -215,9 +216,6 @@ class Farm:
         if self.network is not None:
             self.network.close()
             self.network = None
-
-    def __enter__(self) -> Farm:
-        return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()

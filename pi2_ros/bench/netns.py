@@ -29,6 +29,7 @@ import secrets
 import shutil
 import subprocess
 from collections.abc import Mapping, Sequence
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -120,7 +121,7 @@ class Host:
     port: str
 
 
-class Network:
+class Network(AbstractContextManager):
     """Hosts as network namespaces on a bridge; made by the constructor, removed by :meth:`close`.
 
     Args:
@@ -254,9 +255,6 @@ class Network:
         self._made.clear()
         if errors:
             raise NetworkError("could not remove all of the network: " + "; ".join(errors))
-
-    def __enter__(self) -> Network:
-        return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 from collections.abc import Callable
+from contextlib import AbstractContextManager
 from typing import Any
 
 import numpy as np
@@ -31,7 +32,7 @@ def submit(executor: Any, requests: list[RolloutRequest]) -> Callable[[], list[R
     return lambda: executor.execute(requests)
 
 
-class SerialExecutor:
+class SerialExecutor(AbstractContextManager):
     """Runs roll-outs one after the other in this process.
 
     Args:
@@ -49,14 +50,11 @@ class SerialExecutor:
     def close(self) -> None:
         """Nothing to release; present so executors can be used interchangeably."""
 
-    def __enter__(self) -> SerialExecutor:
-        return self
-
     def __exit__(self, *exc: object) -> None:
         self.close()
 
 
-class VectorisedExecutor:
+class VectorisedExecutor(AbstractContextManager):
     """Runs a whole batch in one call of the task's vectorised ``simulate_batch(parameters (K, N, D, B))``
     and ``cost_batch(states) -> [CostTerms]`` (a deterministic task: request seeds are not used). The
     via-point arm's benchmarks use it: one numpy pass over K roll-outs instead of K passes.
@@ -91,9 +89,6 @@ class VectorisedExecutor:
     def close(self) -> None:
         """Nothing to release."""
 
-    def __enter__(self) -> VectorisedExecutor:
-        return self
-
     def __exit__(self, *exc: object) -> None:
         self.close()
 
@@ -113,7 +108,7 @@ def _run_in_worker(args: tuple[RolloutRequest, bool]) -> RolloutResult:
     return run_rollout(_WORKER_TASK, request, keep)
 
 
-class PoolExecutor:
+class PoolExecutor(AbstractContextManager):
     """Spreads a batch of roll-outs over ``n_workers`` processes, each holding its own task.
 
     Args:
@@ -157,9 +152,6 @@ class PoolExecutor:
             self._pool.close()
             self._pool.join()
             self._pool = None
-
-    def __enter__(self) -> PoolExecutor:
-        return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterable, Iterator
+from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -109,7 +110,7 @@ def resolve(path: Path) -> Path:
     return path
 
 
-class Bag:
+class Bag(AbstractContextManager):
     """An open, validated bag (use :func:`open_bag`). Close it, or use it as a context manager."""
 
     def __init__(self, path: Path, reader: Any, files: list[Path]) -> None:
@@ -156,9 +157,6 @@ class Bag:
         if self._reader is not None:
             self._reader.close()
             self._reader = None
-
-    def __enter__(self) -> Bag:
-        return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()

@@ -25,6 +25,7 @@ import errno
 import os
 import time
 from collections import defaultdict
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 from io import BytesIO
 from pathlib import Path
@@ -108,7 +109,7 @@ class _Durable:
     message_end_time: int
 
 
-class BagRecorder:
+class BagRecorder(AbstractContextManager):
     """Records pi2 messages to a new rosbag2 MCAP bag.
 
     Args:
@@ -322,9 +323,6 @@ class BagRecorder:
         self._writer.close()
         seal(self.mcap_path)
         self.close_seconds = time.perf_counter() - t0
-
-    def __enter__(self) -> BagRecorder:
-        return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
