@@ -271,11 +271,11 @@ class DmpDefinitions:
     def __init__(self, size: int = 16) -> None:
         self.size = size
         self._built: dict[tuple[Any, ...], tuple[DMP, np.ndarray, np.ndarray]] = {}
-        self._matched: dict[tuple[Any, ...], Task] = {}
+        self._matched: dict[tuple[str, str], tuple[Task, DMP, np.ndarray, np.ndarray]] = {}
         self._sent: tuple[DMP, bytes, bytes, msg.DmpDefinition] | None = None
 
     def _keep(self, table: dict, key: Any, value: Any) -> None:
-        if len(table) >= self.size:
+        if key not in table and len(table) >= self.size:
             del table[next(iter(table))]
         table[key] = value
 
@@ -300,13 +300,17 @@ class DmpDefinitions:
             sent = self._sent = (context.dmp, start, goal, built)
         return _copy_dmp_msg(sent[3])
 
-    def check_matches_task(self, task: Task, context: RequestContext, m: msg.DmpDefinition) -> None:
-        """:func:`check_matches_task`, once per (task name, task parameters, definition ``m``) and task."""
-        key = (context.task, json.dumps(context.task_params, sort_keys=True), _dmp_key(m))
-        if self._matched.get(key) is task:
+    def check_matches_task(self, task: Task, context: RequestContext) -> None:
+        """:func:`check_matches_task`, once per (task name, task parameters), task and definition: the
+        context's DMP, start and goal are the objects :meth:`from_msg` keeps for an equal definition, so
+        holding them tells a definition already checked without reading the message again."""
+        key = (context.task, json.dumps(context.task_params, sort_keys=True))
+        checked = (task, context.dmp, context.start, context.goal)
+        found = self._matched.get(key)
+        if found is not None and all(a is b for a, b in zip(found, checked, strict=True)):
             return
         check_matches_task(task, context)
-        self._keep(self._matched, key, task)
+        self._keep(self._matched, key, checked)
 
 
 def _copy_dmp_msg(m: msg.DmpDefinition) -> msg.DmpDefinition:
@@ -384,7 +388,8 @@ def request_to_msg(request: RolloutRequest, context: RequestContext,
         task_params=json.dumps(context.task_params, sort_keys=True),
         has_seed=request.seed is not None,
         seed=int(request.seed) if request.seed is not None else 0,
-        dmp=(definitions or DmpDefinitions(1)).to_msg(context),
+        dmp=(dmp_to_msg(context.dmp, context.start, context.goal) if definitions is None
+             else definitions.to_msg(context)),
         theta=_f64(theta),
         noise_start_steps=_u32(starts),
         noise=_f64(flat),
@@ -544,7 +549,7 @@ def accept_request(
     if definitions is None:
         check_matches_task(task, context)
     else:
-        definitions.check_matches_task(task, context, m.dmp)
+        definitions.check_matches_task(task, context)
     return request, context, task
 
 
