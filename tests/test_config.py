@@ -12,7 +12,7 @@ from pi2_ros.config import SETTINGS, build_learner, resolve
 from pi2_ros.core.executors import SerialExecutor
 from pi2_ros.core.updaters import UPDATERS
 from pi2_ros.recommended import RecommendedSettings
-from pi2_ros.tasks import make_task, registered
+from pi2_ros.tasks import TaskCache, make_task, registered
 
 ARM2 = {"task_params": {"n_dofs": 2}}
 
@@ -30,8 +30,9 @@ def test_the_recommended_settings_are_the_ones_the_benchmark_protocol_chose():
     cases = [("viapoint", {"n_dofs": int(d)}, algo, entry)
              for d, table in tuned["viapoint"]["results"].items() for algo, entry in table.items()]
     cases += [("dog", {}, algo, entry) for algo, entry in tuned["dog"]["results"].items()]
+    tasks = TaskCache()  # one per (task, parameters): the dog's scene setup is not repeated per updater
     for name, params, algo, entry in cases:
-        task = make_task(name, params)
+        task = tasks(name, params)
         coupling = task.exploration_couplings()["mirror"] if name == "dog" else None  # the dog was tuned so
         cfg = resolve(name, algo, {"task_params": params, "seed": 3, "run_id": "r"})
         ref = protocol.run_config(name, params, algo, entry["chosen"], 3, task, coupling=coupling)
