@@ -225,15 +225,20 @@ def test_a_batch_longer_than_the_heartbeat_timeout_does_not_get_its_executor_dec
 
 def test_requests_for_10_to_the_12_dofs_are_refused_by_every_executor_which_keep_serving(tmp_path, watcher,
                                                                                         procs):
-    sent: set[str] = set()
     pub = watcher.node.create_publisher(msg.RolloutRequest, REQUESTS, WORK_QOS)
     batch_pub = watcher.node.create_publisher(msg.RolloutRequestBatch, REQUEST_BATCHES, WORK_QOS)
 
+    def answered() -> bool:
+        """The real executor has refused both kinds of the rogue's requests (the huge DMP and an unsigned)."""
+        texts = {m.rollout: m.message for m in watcher.results if m.run_id == "rogue-run"}
+        return -7 in texts and any("not signed" in t for t in texts.values())
+
     def attack(r: msg.RolloutRequest) -> None:
-        """The first time an executor is seen: a batch and a single request to it and to any executor."""
-        if r.executor_id in sent:
+        """Until the executor has answered: a batch and a single request to it and to any executor. Once is
+        not enough: the executor may get the learner's requests before discovery has matched it with these
+        publishers, and the rogue's are then lost."""
+        if answered():
             return
-        sent.add(r.executor_id)
         for target in (r.executor_id, ""):
             huge = msg.RolloutRequest(**{k: getattr(r, k) for k in r.get_fields_and_field_types()})
             huge.run_id, huge.executor_id, huge.signature = "rogue-run", target, ""
@@ -247,6 +252,9 @@ def test_requests_for_10_to_the_12_dofs_are_refused_by_every_executor_which_keep
 
     rogue = Rogue(watcher, on_request=attack)
     run_beside(tmp_path, watcher, procs, rogue)
+    # A short run can end before that matching; the executor still serves: attack until it has answered.
+    assert rogue.seen, "the rogue never saw a request: the test proves nothing"
+    watcher.spin_until(lambda: attack(rogue.seen[-1]) or answered(), 30, "the executor's refusals", procs)
     refusals = [m for m in watcher.results if m.run_id == "rogue-run"]
     assert {m.executor_id for m in refusals} == {REAL}
     assert all(m.status == msg.RolloutResult.STATUS_REFUSED for m in refusals)
