@@ -10,7 +10,7 @@ learner refuses the result and reissues the roll-out. The contract is documented
 from __future__ import annotations
 
 import array
-import copy
+import functools
 import json
 import math
 from collections.abc import Callable, Sequence
@@ -21,7 +21,7 @@ import numpy as np
 
 from pi2_msgs import msg
 from pi2_ros.core.dmp import DMP, DMPConfig
-from pi2_ros.core.exploration import compress_noise, expand_noise
+from pi2_ros.core.exploration import compress_noise, expand_basis_noise, expand_noise
 from pi2_ros.core.task import RolloutRequest, RolloutResult, Task
 
 __all__ = [
@@ -357,21 +357,18 @@ def _basis_form(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     noise; a segment without noise counts as basis 0), else (the whole block flat, no indices)."""
     if values.shape[0] == 0 or values.shape[2] == 1:
         return values.reshape(-1), np.zeros(0, dtype=np.int64)
-    used = np.any(values != 0, axis=1)  # (S, n_bases)
+    used = np.any(values, axis=1)  # (S, n_bases)
     if np.any(np.count_nonzero(used, axis=1) > 1):
         return values.reshape(-1), np.zeros(0, dtype=np.int64)
     basis = np.argmax(used, axis=1)
     return values[np.arange(values.shape[0]), :, basis].reshape(-1), basis
 
 
-def request_to_msg(request: RolloutRequest, context: RequestContext,
-                   definitions: DmpDefinitions | None = None) -> msg.RolloutRequest:
-    """Build the RolloutRequest message for ``request``: theta flat, noise in piecewise-constant form.
-    ``definitions``: the sender's converted DMP definitions (none: the definition is converted anew)."""
-    theta = np.asarray(request.theta, dtype=float)
+def _request_msg(request: RolloutRequest, context: RequestContext, theta: array.array,
+                 dmp: msg.DmpDefinition) -> msg.RolloutRequest:
     eps = np.asarray(request.eps, dtype=float)
     if request.evaluation or not np.any(eps):
-        starts, values = np.zeros(0, dtype=np.int64), np.zeros((0, *theta.shape))
+        starts, values = np.zeros(0, dtype=np.int64), np.zeros((0, *np.shape(request.theta)))
     else:
         starts, values = compress_noise(eps)
     flat, basis = _basis_form(values)
@@ -388,9 +385,8 @@ def request_to_msg(request: RolloutRequest, context: RequestContext,
         task_params=json.dumps(context.task_params, sort_keys=True),
         has_seed=request.seed is not None,
         seed=int(request.seed) if request.seed is not None else 0,
-        dmp=(dmp_to_msg(context.dmp, context.start, context.goal) if definitions is None
-             else definitions.to_msg(context)),
-        theta=_f64(theta),
+        dmp=dmp,
+        theta=theta,
         noise_start_steps=_u32(starts),
         noise=_f64(flat),
         noise_basis=_u32(basis),
@@ -398,30 +394,53 @@ def request_to_msg(request: RolloutRequest, context: RequestContext,
     )
 
 
+def request_to_msg(request: RolloutRequest, context: RequestContext,
+                   definitions: DmpDefinitions | None = None) -> msg.RolloutRequest:
+    """Build the RolloutRequest message for ``request``: theta flat, noise in piecewise-constant form.
+    ``definitions``: the sender's converted DMP definitions (none: the definition is converted anew)."""
+    dmp = (dmp_to_msg(context.dmp, context.start, context.goal) if definitions is None
+           else definitions.to_msg(context))
+    return _request_msg(request, context, _f64(request.theta), dmp)
+
+
 def _with(m: msg.RolloutRequest, **fields: Any) -> msg.RolloutRequest:
     """A shallow copy of ``m`` with ``fields`` replaced (the arrays it keeps are shared, not copied)."""
-    out = copy.copy(m)
+    cls = type(m)
+    out = cls.__new__(cls)
+    for slot in cls.__slots__:  # what copy.copy does for a slotted message, without its generic detour
+        setattr(out, slot, getattr(m, slot))
     for name, value in fields.items():
         setattr(out, name, value)
     return out
 
 
-def request_batch(requests: list[msg.RolloutRequest]) -> msg.RolloutRequestBatch:
-    """One RolloutRequestBatch of ``requests``. The first request's theta and DmpDefinition go into the batch,
-    once, and out of the batch's copy of every request that has the same (all of them, when they come from
-    one update): a 50-DOF request shrinks from 11 KB to 6 KB. ``requests`` are left as they are."""
-    if not requests:
+def _same_definition(a: RequestContext, b: RequestContext) -> bool:
+    return (a.dmp is b.dmp or dmp_to_msg(a.dmp, a.start, a.goal) == dmp_to_msg(b.dmp, b.start, b.goal)) and (
+        np.array_equal(a.start, b.start) and np.array_equal(a.goal, b.goal))
+
+
+def request_batch(items: Sequence[tuple[RolloutRequest, RequestContext]],
+                  definitions: DmpDefinitions | None = None) -> msg.RolloutRequestBatch:
+    """One RolloutRequestBatch of (request, context) pairs. The first request's theta and DMP definition go
+    into the batch, once, and every request that has the same (all of them, when they come from one
+    update of PI2) carries them empty: a 50-DOF request shrinks from 11 KB to 6 KB. Each request is what
+    :func:`request_to_msg` gives, less what the batch carries for it (:func:`batch_requests` puts it back).
+    ``definitions``: as for :func:`request_to_msg`."""
+    if not items:
         return msg.RolloutRequestBatch(contract_version=CONTRACT_VERSION)
-    theta, dmp = requests[0].theta, requests[0].dmp
+    first, first_context = items[0]
+    theta = np.asarray(first.theta, dtype=float)
+    dmp = (dmp_to_msg(first_context.dmp, first_context.start, first_context.goal) if definitions is None
+           else definitions.to_msg(first_context))
     packed = []
-    for r in requests:
-        shared: dict[str, Any] = {}
-        if r.theta is theta or r.theta == theta:
-            shared["theta"] = array.array("d")
-        if r.dmp is dmp or r.dmp == dmp:
-            shared["dmp"] = msg.DmpDefinition()
-        packed.append(_with(r, **shared))
-    return msg.RolloutRequestBatch(contract_version=CONTRACT_VERSION, theta=theta, dmp=dmp, requests=packed)
+    for request, context in items:
+        own_theta = request.theta is not first.theta and not np.array_equal(request.theta, theta)
+        own_dmp = not _same_definition(context, first_context)
+        packed.append(_request_msg(
+            request, context, _f64(request.theta) if own_theta else array.array("d"),
+            dmp_to_msg(context.dmp, context.start, context.goal) if own_dmp else msg.DmpDefinition()))
+    return msg.RolloutRequestBatch(contract_version=CONTRACT_VERSION, theta=_f64(theta), dmp=dmp,
+                                   requests=packed)
 
 
 def batch_requests(batch: msg.RolloutRequestBatch) -> list[msg.RolloutRequest]:
@@ -464,7 +483,6 @@ def request_from_msg(m: msg.RolloutRequest,
     theta = _finite(f"{where}: theta", theta.reshape(n_dofs, n_bases))
     starts = np.asarray(m.noise_start_steps, dtype=np.int64)
     values = np.asarray(m.noise, dtype=float)
-    size = starts.size * n_dofs * n_bases
     basis = np.asarray(m.noise_basis, dtype=np.int64)
     if basis.size:
         if basis.size != starts.size:
@@ -474,20 +492,24 @@ def request_from_msg(m: msg.RolloutRequest,
         if values.size != starts.size * n_dofs:
             raise ContractError(f"{where}: noise has {values.size} values, expected {starts.size} segments "
                                 f"* n_dofs = {starts.size * n_dofs} (basis form)")
-        dense = np.zeros((starts.size, n_dofs, n_bases))
-        dense[np.arange(starts.size), :, basis] = values.reshape(starts.size, n_dofs)
-        values = dense.reshape(-1)
-    if values.size != size:
-        raise ContractError(
-            f"{where}: noise has {values.size} values, expected {starts.size} segments * n_dofs * n_bases"
-            f" = {size}"
-        )
+        values = _finite(f"{where}: noise", values.reshape(starts.size, n_dofs))
+        expand = functools.partial(expand_basis_noise, starts, basis, values, n_steps, n_bases)
+    else:
+        size = starts.size * n_dofs * n_bases
+        if values.size != size:
+            raise ContractError(
+                f"{where}: noise has {values.size} values, expected {starts.size} segments * n_dofs * "
+                f"n_bases = {size}"
+            )
+        values = values.reshape(starts.size, n_dofs, n_bases)
+        if starts.size:
+            _finite(f"{where}: noise", values)
+        expand = functools.partial(expand_noise, starts, values, n_steps)
     if starts.size == 0:
         eps = np.zeros((n_steps, n_dofs, n_bases))
     else:
-        values = _finite(f"{where}: noise", values.reshape(starts.size, n_dofs, n_bases))
         try:
-            eps = expand_noise(starts, values, n_steps)
+            eps = expand()
         except ValueError as exc:
             raise ContractError(f"{where}: noise_start_steps: {exc}") from exc
     try:

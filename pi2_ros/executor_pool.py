@@ -43,7 +43,6 @@ from pi2_ros.contract import (
     DmpDefinitions,
     RequestContext,
     request_batch,
-    request_to_msg,
     result_from_msg,
 )
 from pi2_ros.core.task import RolloutRequest
@@ -300,9 +299,9 @@ class RosExecutorPool:
 
     # --- batches ------------------------------------------------------------------------------------
 
-    def _assign(self, index: int, pending: _Pending) -> tuple[str, Any]:
-        """Choose the least busy live executor for ``pending`` (one it has not tried, if any) and build its
-        request message; returns (executor id, message)."""
+    def _assign(self, index: int, pending: _Pending) -> tuple[str, RolloutRequest, RequestContext]:
+        """Choose the least busy live executor for ``pending`` (one it has not tried, if any); returns
+        (executor id, request, the request's context for that executor)."""
         deadline = time.monotonic() + self.executor_wait
         waiting = False
         while True:
@@ -330,7 +329,7 @@ class RosExecutorPool:
         self.peers[target].outstanding.add(index)
         ctx = RequestContext(**{**self.context.__dict__, "executor_id": target, "attempt": pending.attempt,
                                 "nonce": self.nonce})
-        return target, request_to_msg(pending.request, ctx, self._definitions)
+        return target, pending.request, ctx
 
     def _say_waiting(self) -> None:
         """Say what the run waits for when no executor is live (every one gone, or this host cut off)."""
@@ -340,15 +339,15 @@ class RosExecutorPool:
             "the run goes on when one is heard from, and fails after that time"
         )
 
-    def _publish(self, assigned: list[tuple[str, Any]]) -> list[tuple[Any, bytes]]:
+    def _publish(self, assigned: list[tuple[str, RolloutRequest, RequestContext]]) -> list[tuple[Any, bytes]]:
         """Publish the assigned requests as one RolloutRequestBatch per executor (in first-assigned order);
         returns (batch message, bytes) of each."""
-        by_target: dict[str, list[Any]] = {}
-        for target, m in assigned:
-            by_target.setdefault(target, []).append(m)
+        by_target: dict[str, list[tuple[RolloutRequest, RequestContext]]] = {}
+        for target, request, context in assigned:
+            by_target.setdefault(target, []).append((request, context))
         out = []
-        for msgs in by_target.values():
-            batch = self.key.sign(request_batch(msgs))
+        for items in by_target.values():
+            batch = self.key.sign(request_batch(items, self._definitions))
             raw = serialize_message(batch)
             self._pub.publish(raw)
             out.append((batch, raw))

@@ -134,32 +134,36 @@ def test_malformed_basis_form_noise_is_refused_naming_the_field(change, reason):
 
 
 def test_a_batch_carries_theta_and_dmp_once_and_gives_every_request_back_whole():
-    import copy
-
     from rclpy.serialization import deserialize_message, serialize_message
 
     from pi2_msgs.msg import RolloutRequestBatch
     from pi2_ros.contract import batch_requests, request_batch, request_from_msg
+    from pi2_ros.core.exploration import ExplorationConfig, make_exploration
 
     task = make_task("viapoint", {"n_dofs": 5})
-    msgs = [_request(task, k) for k in range(4)]
-    own = _request(task, 4)
-    own.theta[0] += 1.0  # a request with other parameters keeps its own
-    originals = copy.deepcopy([*msgs, own])
-    single = sum(len(serialize_message(m)) for m in originals)
-    batch = request_batch([*msgs, own])
-    assert [*msgs, own] == originals  # the requests are left as they were
-    assert list(batch.theta) == list(originals[0].theta) and batch.dmp == originals[0].dmp
-    assert [len(r.theta) for r in batch.requests] == [0, 0, 0, 0, 50]
-    assert [r.dmp.n_dofs for r in batch.requests] == [0, 0, 0, 0, 0]  # same definition for all five
+    eps = make_exploration(ExplorationConfig(kind="most_active", sigma=3.0), task.activations(), 5).sample(
+        np.random.default_rng(4), 5, 0)
+    theta = task.initial_theta()
+    ctx = RequestContext(task="viapoint", task_params={"n_dofs": 5}, dmp=task.dmp(), start=task.start,
+                         goal=task.goal, executor_id="e", nonce="n")
+    other_ctx = RequestContext(**{**ctx.__dict__, "goal": ctx.goal + 0.1})  # another definition
+    items = [(RolloutRequest("run", 0, k, theta, eps[k]), ctx) for k in range(3)]
+    items.append((RolloutRequest("run", 0, 3, theta + 1.0, eps[3]), ctx))  # other parameters: its own
+    items.append((RolloutRequest("run", 0, 4, theta, eps[4]), other_ctx))  # another DMP: its own
+    singles = [request_to_msg(r, c) for r, c in items]
+    batch = request_batch(items, DmpDefinitions())
+    assert list(batch.theta) == list(singles[0].theta) and batch.dmp == singles[0].dmp
+    assert [len(r.theta) for r in batch.requests] == [0, 0, 0, 50, 0]
+    assert [r.dmp.n_dofs for r in batch.requests] == [0, 0, 0, 0, 5]
     raw = serialize_message(batch)
-    assert len(raw) < single * 0.75
+    assert len(raw) < sum(len(serialize_message(m)) for m in singles) * 0.75
     received = deserialize_message(raw, RolloutRequestBatch)
     back = batch_requests(received)
-    assert back == originals
+    assert back == singles  # each request as request_to_msg gives it alone
     assert received == deserialize_message(raw, RolloutRequestBatch)  # and the batch as it arrived
-    for got, want in zip(back, originals, strict=True):
-        assert np.array_equal(request_from_msg(got)[0].theta, request_from_msg(want)[0].theta)
+    for got, (request, _) in zip(back, items, strict=True):
+        core, _ = request_from_msg(got)
+        assert np.array_equal(core.theta, request.theta) and np.array_equal(core.eps, request.eps)
 
 
 def test_a_batched_request_without_theta_anywhere_is_refused_naming_it():

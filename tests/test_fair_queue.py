@@ -48,7 +48,7 @@ def test_an_executor_answers_the_runs_in_turn_not_first_come_first_served(tmp_pa
     from rosprocs import start_executor
 
     from pi2_msgs.msg import RolloutRequestBatch, RolloutResultBatch
-    from pi2_ros.contract import RequestContext, request_batch, request_to_msg
+    from pi2_ros.contract import RequestContext, request_batch
     from pi2_ros.core.task import RolloutRequest
     from pi2_ros.signing import load_key
     from pi2_ros.tasks import make_task
@@ -64,7 +64,7 @@ def test_an_executor_answers_the_runs_in_turn_not_first_come_first_served(tmp_pa
     def batch(run: str, update: int) -> RolloutRequestBatch:
         eps = rng.normal(size=(cfg.n_steps, cfg.n_dofs, cfg.n_bases))
         requests = [RolloutRequest(run, update, i, task.initial_theta(), eps) for i in range(20)]
-        return key.sign(request_batch([request_to_msg(r, ctx) for r in requests]))
+        return key.sign(request_batch([(r, ctx) for r in requests]))
 
     node = rclpy.create_node("pi2_test_fair", context=ros_context)
     spin = rclpy.executors.SingleThreadedExecutor(context=ros_context)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from pi2_msgs.msg import ExecutorStatus, RolloutRequestBatch, RolloutResult
-from pi2_ros.contract import RequestContext, request_batch, request_to_msg
+from pi2_ros.contract import RequestContext, request_batch
 from pi2_ros.core.task import RolloutRequest
 from pi2_ros.signing import KeyFileError, RunKey, create_key_file, default_key_path, load_key
 from pi2_ros.tasks import make_task
@@ -28,8 +28,7 @@ def _batch() -> RolloutRequestBatch:
                          goal=task.goal, executor_id="arm_a", nonce="abc")
     eps = np.zeros((n, 2, 10))
     eps[:, 0, 3] = 0.5
-    reqs = [request_to_msg(RolloutRequest("r", 0, i, task.initial_theta(), eps), ctx) for i in range(3)]
-    return request_batch(reqs)
+    return request_batch([(RolloutRequest("r", 0, i, task.initial_theta(), eps), ctx) for i in range(3)])
 
 
 def test_a_signature_verifies_with_its_key_only_and_in_its_context():

@@ -34,6 +34,7 @@ __all__ = [
     "MostActiveBasisExploration",
     "Schedule",
     "compress_noise",
+    "expand_basis_noise",
     "expand_noise",
     "make_exploration",
     "make_schedule",
@@ -344,9 +345,27 @@ def compress_noise(eps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     eps = np.asarray(eps, dtype=float)
     if eps.ndim != 3 or eps.shape[0] < 1:
         raise ValueError(f"compress_noise: eps must be (N >= 1, n_dofs, n_bases), got shape {eps.shape}")
-    changed = np.any(eps[1:] != eps[:-1], axis=(1, 2))
-    starts = np.concatenate([[0], np.flatnonzero(changed) + 1]).astype(np.int64)
-    return starts, eps[starts].copy()
+    rows = eps.reshape(eps.shape[0], -1)
+    changed = np.empty(eps.shape[0], dtype=bool)
+    changed[0] = True
+    np.any(rows[1:] != rows[:-1], axis=1, out=changed[1:])
+    starts = np.flatnonzero(changed)
+    return starts, eps[starts]  # integer indexing returns a new array
+
+
+def _segment_of_each_step(start_steps: np.ndarray, n_steps: int) -> np.ndarray:
+    """(N,) index of the segment each sample belongs to, for (S,) segment starts checked to be integers,
+    non-empty, starting at 0, strictly increasing and < n_steps."""
+    starts = np.asarray(start_steps).reshape(-1)
+    if starts.size == 0 or starts[0] != 0:
+        raise ValueError("expand_noise: start_steps must be non-empty and begin at 0")
+    if np.any(starts[1:] <= starts[:-1]) or starts[-1] >= n_steps:
+        raise ValueError(f"expand_noise: start_steps must be strictly increasing and < n_steps={n_steps}")
+    if not np.issubdtype(starts.dtype, np.integer):
+        if np.any(starts != np.round(starts)):
+            raise ValueError("expand_noise: start_steps must be integers")
+        starts = starts.astype(np.int64)
+    return np.searchsorted(starts, np.arange(n_steps), side="right") - 1
 
 
 def expand_noise(start_steps: np.ndarray, values: np.ndarray, n_steps: int) -> np.ndarray:
@@ -358,13 +377,25 @@ def expand_noise(start_steps: np.ndarray, values: np.ndarray, n_steps: int) -> n
             f"expand_noise: values must be (S, n_dofs, n_bases) with S = len(start_steps) ="
             f" {starts.shape[0]}, got shape {values.shape}"
         )
-    if starts.size == 0 or starts[0] != 0:
-        raise ValueError("expand_noise: start_steps must be non-empty and begin at 0")
-    if np.any(np.diff(starts) <= 0) or starts[-1] >= n_steps:
-        raise ValueError(f"expand_noise: start_steps must be strictly increasing and < n_steps={n_steps}")
-    if not np.issubdtype(starts.dtype, np.integer):
-        if np.any(starts != np.round(starts)):
-            raise ValueError("expand_noise: start_steps must be integers")
-        starts = starts.astype(np.int64)
-    segment = np.searchsorted(starts, np.arange(n_steps), side="right") - 1
-    return values[segment]  # integer indexing returns a new array
+    return values[_segment_of_each_step(starts, n_steps)]  # integer indexing returns a new array
+
+
+def expand_basis_noise(start_steps: np.ndarray, basis: np.ndarray, values: np.ndarray, n_steps: int,
+                       n_bases: int) -> np.ndarray:
+    """:func:`expand_noise` of noise that sits, in each segment, on one basis function shared by every DOF
+    (the paper's most-active-basis noise): (S,) start samples, (S,) basis indices < n_bases and (S, n_dofs)
+    values -> (N, n_dofs, n_bases), zero on every other basis function."""
+    starts = np.asarray(start_steps).reshape(-1)
+    basis = np.asarray(basis).reshape(-1)
+    values = np.asarray(values, dtype=float)
+    if values.ndim != 2 or not values.shape[0] == basis.shape[0] == starts.shape[0]:
+        raise ValueError(
+            f"expand_basis_noise: basis (S,) and values (S, n_dofs) with S = len(start_steps) ="
+            f" {starts.shape[0]}, got shapes {basis.shape} and {values.shape}"
+        )
+    if basis.size and (basis.min() < 0 or basis.max() >= n_bases):
+        raise ValueError(f"expand_basis_noise: basis indices must be in [0, {n_bases})")
+    segment = _segment_of_each_step(starts, n_steps)
+    eps = np.zeros((n_steps, values.shape[1], n_bases))
+    eps[np.arange(n_steps), :, basis[segment]] = values[segment]
+    return eps
