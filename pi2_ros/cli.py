@@ -19,6 +19,8 @@ COMMANDS: list[tuple[tuple[str, ...], str, str]] = [
     (("bench", "viapoint"), "pi2_ros.bench.viapoint", "via-point arm benchmark (the paper's table)"),
     (("bench", "tune"), "pi2_ros.bench.tune", "tune every updater alike on the tuning seeds (settings file)"),
     (("bench", "dog"), "pi2_ros.bench.dog", "robot-dog gap-jump benchmark (the paper's Fig. 2)"),
+    (("bench", "optimum"), "pi2_ros.bench.optimum",
+     "the via-point arm's noiseless cost at its optimum (CMA-ES run to convergence)"),
     (
         ("bench", "transport"),
         "pi2_ros.bench.transport",

@@ -143,3 +143,27 @@ def test_speed_counts_the_rollouts_to_the_threshold_and_the_runs_that_never_reac
     assert s["threshold"] == pytest.approx(1.05) and s["best_algo"] == "a"
     assert s["per_algo"]["a"]["rollouts"] == [30, 30]
     assert s["per_algo"]["b"]["rollouts"] == [None, 20] and s["per_algo"]["b"]["reached"] == 1
+
+
+def test_the_optimum_search_scores_with_the_tasks_own_cost_and_descends(tmp_path):
+    """``pi2 bench optimum`` evaluates CMA-ES's population in one batch: its best cost must be the task's own
+    noiseless cost of the best theta (cost_breakdown), and below theta0's."""
+    import subprocess
+    import sys
+
+    from pi2_ros.bench.optimum import find_minimum
+
+    run = find_minimum(2, 0.5, seed=1, max_evals=2000)
+    assert run["cost"] == pytest.approx(run["terms"]["total"], rel=1e-12)
+    assert run["terms"]["total"] == pytest.approx(
+        run["terms"]["via"] + run["terms"]["acceleration"] + run["terms"]["control"], rel=1e-12)
+    assert run["cost"] < 0.5 * run["initial_cost"]
+    assert run["evaluations"] <= 2000 + 20  # stops within one population of the limit
+    out = tmp_path / "optimum.json"
+    done = subprocess.run([sys.executable, "-m", "pi2_ros.cli", "bench", "optimum", "--dofs", "2",
+                           "--sigma0", "0.5", "0.2", "--max-evals", "600", "--json", str(out)],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    figures = json.loads(out.read_text())["optimum"]["2"]
+    assert len(figures["runs"]) == 2 and figures["cost"] == min(r["cost"] for r in figures["runs"])
+    assert "2 DOF: minimum of the noiseless cost" in done.stdout
