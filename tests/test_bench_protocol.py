@@ -159,6 +159,7 @@ def test_the_optimum_search_scores_with_the_tasks_own_cost_and_descends(tmp_path
         run["terms"]["via"] + run["terms"]["acceleration"] + run["terms"]["control"], rel=1e-12)
     assert run["cost"] < 0.5 * run["initial_cost"]
     assert run["evaluations"] <= 2000 + 20  # stops within one population of the limit
+    assert not run["converged"]  # 2000 evaluations do not reach cma's tolerances at 2 DOF (~16000 do)
     out = tmp_path / "optimum.json"
     done = subprocess.run([sys.executable, "-m", "pi2_ros.cli", "bench", "optimum", "--dofs", "2",
                            "--sigma0", "0.5", "0.2", "--max-evals", "600", "--json", str(out)],
@@ -166,4 +167,4 @@ def test_the_optimum_search_scores_with_the_tasks_own_cost_and_descends(tmp_path
     assert done.returncode == 0, done.stderr
     figures = json.loads(out.read_text())["optimum"]["2"]
     assert len(figures["runs"]) == 2 and figures["cost"] == min(r["cost"] for r in figures["runs"])
-    assert "2 DOF: minimum of the noiseless cost" in done.stdout
+    assert not figures["converged"] and "2 DOF: upper bound of the minimum (not converged)" in done.stdout

@@ -4,7 +4,9 @@ against.
 No updater of the benchmark can end below the minimum of the noiseless cost J(theta) (via-point +
 acceleration + 0.5 theta^T R theta, eq. 24 with the task's terms) over theta. This command finds it
 without a roll-out budget: CMA-ES (the ``cma`` package) on J itself from theta0, run to convergence from
-several initial step sizes and seeds; the minimum is taken as found where the runs agree. Each run's
+several initial step sizes and seeds; the minimum is taken as found where every run converged (``cma``'s
+own tests, not the evaluation budget, stopped it) and the runs agree; otherwise the lowest cost found is
+an upper bound of the minimum, and is reported as one. Each run's
 cost terms are written, so the optimum's trade-off (via-point error against control cost) can be set
 beside the updaters' final policies (docs/benchmarks.md).
 """
@@ -69,6 +71,8 @@ def find_minimum(n_dofs: int, sigma0: float, seed: int, max_evals: int) -> dict[
         "initial_cost": task.cost_breakdown(theta0)["total"],
         "evaluations": int(es.result.evaluations),
         "stopped": {k: (v if isinstance(v, (int, float, str)) else str(v)) for k, v in es.stop().items()},
+        # stopped by the evaluation budget, not by cma's convergence tests: the cost is an upper bound
+        "converged": "maxfevals" not in es.stop(),
         "wall_s": time.perf_counter() - t0,
     }
 
@@ -81,9 +85,12 @@ def run(args: argparse.Namespace) -> int:
         runs = [find_minimum(d, s, seed, args.max_evals) for seed, s in enumerate(args.sigma0, start=1)]
         best = min(r["cost"] for r in runs)
         spread = max(r["cost"] for r in runs) - best
-        out["optimum"][str(d)] = {"cost": best, "spread_between_runs": spread, "runs": runs}
+        converged = all(r["converged"] for r in runs)
+        out["optimum"][str(d)] = {"cost": best, "converged": converged, "spread_between_runs": spread,
+                                  "runs": runs}
         terms = min(runs, key=lambda r: r["cost"])["terms"]
-        print(f"{d} DOF: minimum of the noiseless cost {best:.3f} (runs within {spread:.2g} of it; from "
+        what = "minimum of the noiseless cost" if converged else "upper bound of the minimum (not converged)"
+        print(f"{d} DOF: {what} {best:.3f} (runs within {spread:.2g} of it; from "
               f"{runs[0]['initial_cost']:.0f} at theta0): via {terms['via']:.1f} "
               f"(error {terms['via_error']:.3f}), acceleration {terms['acceleration']:.1f}, "
               f"control {terms['control']:.1f}; "
