@@ -291,7 +291,7 @@ dog:
       floor: 0.0
       n_reuse: 0
       n_updates: 10
-      algorithm_params: {learning_rate: 3.0}
+      algorithm_params: {learning_rate: 1.0}
   gpomdp:
     '*':
       exploration: gaussian_episodic
@@ -301,7 +301,7 @@ dog:
       floor: 0.0
       n_reuse: 0
       n_updates: 10
-      algorithm_params: {learning_rate: 3.0}
+      algorithm_params: {learning_rate: 0.3}
   enac:
     '*':
       exploration: gaussian_episodic
@@ -315,7 +315,7 @@ dog:
       floor: 0.5
       n_reuse: 5
       n_updates: 19
-      algorithm_params: {cov_rate: 0.01, decay: 1.0}
+      algorithm_params: {cov_rate: 0.01, decay: 0.9}
   pibb:
     '*':
       exploration: most_active
@@ -325,7 +325,7 @@ dog:
       floor: 0.5
       n_reuse: 0
       n_updates: 10
-      algorithm_params: {cov_rate: 0.01, decay: 0.9}
+      algorithm_params: {cov_rate: 0.01, decay: 1.0}
   cmaes:
     '*':
       exploration: most_active
