@@ -291,7 +291,7 @@ dog:
       floor: 0.0
       n_reuse: 0
       n_updates: 10
-      algorithm_params: {learning_rate: 1.0}
+      algorithm_params: {learning_rate: 0.1}
   gpomdp:
     '*':
       exploration: gaussian_episodic
@@ -301,7 +301,7 @@ dog:
       floor: 0.0
       n_reuse: 0
       n_updates: 10
-      algorithm_params: {learning_rate: 0.3}
+      algorithm_params: {learning_rate: 0.1}
   enac:
     '*':
       exploration: gaussian_episodic

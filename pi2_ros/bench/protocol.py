@@ -152,7 +152,7 @@ def _dog_grid(algo: str) -> list[dict[str, Any]]:
                 for f in (0.5, 1.0) for d in (0.85, 0.95)]
     if algo in GRADIENT:
         return [_setting("gaussian_episodic", 1.0, schedule="exponential", decay=0.85, floor=0.0,
-                         params={"learning_rate": lr}) for lr in (0.3, 1.0, 3.0, 10.0)]
+                         params={"learning_rate": lr}) for lr in (0.1, 0.3, 1.0, 3.0)]
     if algo in ("cmaes", "cmaes_sep"):
         return [_setting(None, f) for f in (0.25, 0.5, 1.0, 2.0)]
     if algo in ("pibb", "pi2_cma"):
