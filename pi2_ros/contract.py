@@ -394,13 +394,18 @@ def _request_msg(request: RolloutRequest, context: RequestContext, theta: array.
     )
 
 
+def _definition_msg(context: RequestContext, definitions: DmpDefinitions | None) -> msg.DmpDefinition:
+    """The context's DmpDefinition message, from the sender's ``definitions`` if it has them."""
+    if definitions is None:
+        return dmp_to_msg(context.dmp, context.start, context.goal)
+    return definitions.to_msg(context)
+
+
 def request_to_msg(request: RolloutRequest, context: RequestContext,
                    definitions: DmpDefinitions | None = None) -> msg.RolloutRequest:
     """Build the RolloutRequest message for ``request``: theta flat, noise in piecewise-constant form.
     ``definitions``: the sender's converted DMP definitions (none: the definition is converted anew)."""
-    dmp = (dmp_to_msg(context.dmp, context.start, context.goal) if definitions is None
-           else definitions.to_msg(context))
-    return _request_msg(request, context, _f64(request.theta), dmp)
+    return _request_msg(request, context, _f64(request.theta), _definition_msg(context, definitions))
 
 
 def _with(m: msg.RolloutRequest, **fields: Any) -> msg.RolloutRequest:
@@ -414,9 +419,11 @@ def _with(m: msg.RolloutRequest, **fields: Any) -> msg.RolloutRequest:
     return out
 
 
-def _same_definition(a: RequestContext, b: RequestContext) -> bool:
-    return (a.dmp is b.dmp or dmp_to_msg(a.dmp, a.start, a.goal) == dmp_to_msg(b.dmp, b.start, b.goal)) and (
-        np.array_equal(a.start, b.start) and np.array_equal(a.goal, b.goal))
+def _same_definition(a: RequestContext, b: RequestContext, b_msg: msg.DmpDefinition) -> bool:
+    """Whether ``a`` has the definition of ``b`` (whose message is ``b_msg``)."""
+    if a.dmp is b.dmp:
+        return np.array_equal(a.start, b.start) and np.array_equal(a.goal, b.goal)
+    return dmp_to_msg(a.dmp, a.start, a.goal) == b_msg
 
 
 def request_batch(items: Sequence[tuple[RolloutRequest, RequestContext]],
@@ -430,12 +437,11 @@ def request_batch(items: Sequence[tuple[RolloutRequest, RequestContext]],
         return msg.RolloutRequestBatch(contract_version=CONTRACT_VERSION)
     first, first_context = items[0]
     theta = np.asarray(first.theta, dtype=float)
-    dmp = (dmp_to_msg(first_context.dmp, first_context.start, first_context.goal) if definitions is None
-           else definitions.to_msg(first_context))
+    dmp = _definition_msg(first_context, definitions)
     packed = []
     for request, context in items:
         own_theta = request.theta is not first.theta and not np.array_equal(request.theta, theta)
-        own_dmp = not _same_definition(context, first_context)
+        own_dmp = not _same_definition(context, first_context, dmp)
         packed.append(_request_msg(
             request, context, _f64(request.theta) if own_theta else array.array("d"),
             dmp_to_msg(context.dmp, context.start, context.goal) if own_dmp else msg.DmpDefinition()))

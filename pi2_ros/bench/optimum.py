@@ -6,9 +6,9 @@ acceleration + 0.5 theta^T R theta, eq. 24 with the task's terms) over theta. Th
 without a roll-out budget: CMA-ES (the ``cma`` package) on J itself from theta0, run to convergence from
 several initial step sizes and seeds; the minimum is taken as found where every run converged (``cma``'s
 own tests, not the evaluation budget, stopped it) and the runs agree; otherwise the lowest cost found is
-an upper bound of the minimum, and is reported as one. Each run's
-cost terms are written, so the optimum's trade-off (via-point error against control cost) can be set
-beside the updaters' final policies (docs/benchmarks.md).
+an upper bound of the minimum, and is reported as one. Each run's cost terms are written, so the
+optimum's trade-off (via-point error against control cost) can be set beside the updaters' final
+policies (docs/benchmarks.md).
 """
 
 from __future__ import annotations
@@ -43,13 +43,13 @@ def find_minimum(n_dofs: int, sigma0: float, seed: int, max_evals: int) -> dict[
     task = make_task("viapoint", {"n_dofs": n_dofs})
     theta0 = task.initial_theta()
     n = task.dmp_config.n_steps
+    r = task.control_weights()
 
     def costs(xs: list[np.ndarray]) -> list[float]:
         # the population at once (simulate_batch): the terms are cost_breakdown's, summed the same way
         thetas = np.asarray(xs).reshape(len(xs), *theta0.shape)
         states = task.simulate_batch(np.broadcast_to(thetas[:, None], (len(xs), n, *theta0.shape)))
         terms = task.cost_terms(states)
-        r = task.control_weights()
         control = 0.5 * np.sum(r[None, :, None] * thetas**2, axis=(1, 2)) * n
         return list(terms["via"] + np.sum(terms["acceleration"], axis=1) + control)
 
