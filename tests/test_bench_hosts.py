@@ -1,12 +1,41 @@
-"""The arithmetic of ``pi2 bench hosts``: the Amdahl projection and tc rate units."""
+"""``pi2 bench hosts`` in process: the Amdahl projection, tc rate units, and the lockstep run of its targets'
+comparison (with a serial executor on the "ROS" side; over hosts it runs in tests/test_multihost.py's
+namespaces only through the bench itself)."""
 
 from __future__ import annotations
 
 import math
 
+import argparse
+
 import pytest
 
-from pi2_ros.bench.hosts import _rate_bits, amdahl
+from pi2_ros.bench import viapoint
+from pi2_ros.bench.hosts import _rate_bits, amdahl, lockstep_run
+from pi2_ros.core.executors import SerialExecutor
+from pi2_ros.tasks import make_task
+
+
+def test_a_lockstep_run_times_every_update_on_both_sides_and_has_the_run_s_own_curve():
+    parser = argparse.ArgumentParser()
+    viapoint.add_arguments(parser)
+    spec = viapoint.make_jobs(parser.parse_args(["--dofs", "2", "--seeds", "1", "--updates", "5"]), ["pi2"])[0]
+    alone = viapoint.run_one(spec)
+    task = make_task("viapoint", spec["config"]["task_params"])
+    calls = []
+
+    class Counting(SerialExecutor):
+        def execute(self, requests):
+            calls.append(len(requests))
+            return super().execute(requests)
+
+    for ros_first in (True, False):
+        out = lockstep_run(spec, 0, 0, ros_first, Counting(task), task)
+        assert out["curve"] == alone["curve"]
+        assert len(out["ros_update_s"]) == len(out["local_update_s"]) == 5
+        assert min(out["ros_update_s"] + out["local_update_s"]) > 0
+        assert out["floor_ms"] == [] and out["warm_floor_ms"] is None
+    assert sum(calls) == 2 * alone["rollouts"] + 2 * len(alone["curve"])  # every roll-out, evaluations too
 
 
 def test_amdahl_one_run_is_bounded_by_its_serial_part_and_its_roll_outs_per_update():

@@ -51,6 +51,33 @@ def test_same_seed_bit_identical_curve():
     assert a != c
 
 
+def test_updates_steps_the_same_run_as_learn_and_stops_where_a_callback_says():
+    events = []
+
+    class Rec(Callback):
+        def on_start(self, learner):
+            events.append("start")
+
+        def on_update(self, learner, info):
+            events.append(info.update)
+            return info.update < 2  # stop after update 2
+
+        def on_end(self, learner):
+            events.append("end")
+
+    whole = make_learner(seed=5, n_updates=6).learn(3)
+    stepped = make_learner(seed=5, n_updates=6, callbacks=[Rec()])
+    seen = []
+    for info in stepped.updates(3):
+        seen.append((info.update, len(stepped.curve)))  # each yield follows that update's evaluation
+    assert seen == [(0, 2), (1, 3), (2, 4)]
+    assert stepped.curve == whole
+    stopped = make_learner(seed=5, n_updates=6, callbacks=[Rec()])
+    events.clear()
+    assert [i.update for i in stopped.updates()] == [0, 1, 2]  # the stopping update is yielded, then it ends
+    assert events == ["start", 0, 1, 2, "end"]
+
+
 def test_rollout_counts_and_reuse():
     infos = []
 

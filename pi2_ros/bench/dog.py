@@ -33,8 +33,8 @@ from pi2_ros.bench import protocol
 from pi2_ros.bench.paired import mean_interval, paired_difference
 from pi2_ros.tasks import make_task
 
-__all__ = ["ProtocolRunner", "add_arguments", "job", "realtime_factor", "run", "run_job", "run_jobs",
-           "run_one_of", "summarise", "trials_to_fraction"]
+__all__ = ["ProtocolRunner", "add_arguments", "job", "job_of", "realtime_factor", "run", "run_job",
+           "run_jobs", "run_one_of", "summarise", "trials_to_fraction"]
 
 LANDING_KEYS = ("touchdown_x", "touchdown_nose_x", "hind_touchdown_x", "feet_first", "min_up_z",
                 "trunk_contact", "floor_contact", "beyond", "upright", "across", "nose_x", "min_x")
@@ -108,12 +108,17 @@ def run_job(spec: dict[str, Any], executor: Any, task: Any) -> dict[str, Any]:
             "wall_s": time.perf_counter() - t0}
 
 
-def run_one_of(options: dict[str, Any], seed: int, executor: Any, task: Any) -> dict[str, Any]:
-    """The run of parsed ``pi2 bench dog`` options (a JSON object: the first ``--algo``, its tuned setting,
-    ``--mirror``, ``--trials``) for one seed, on ``executor`` (a ``--ros-executors`` run: bench/farm.py)."""
+def job_of(options: dict[str, Any], seed: int, task: Any = None) -> dict[str, Any]:
+    """The job (:func:`job`) of parsed ``pi2 bench dog`` options (a JSON object: the first ``--algo``, its
+    tuned setting, ``--mirror``, ``--trials``) for one seed."""
     algo = options["algo"][0] if options["algo"] != ["all"] else "pi2"
     setting = protocol.chosen_setting(protocol.load_tuned(Path(options["tuned"]), "dog"), algo)
-    return run_job(job(algo, seed, setting, options["mirror"], options["trials"], task), executor, task)
+    return job(algo, seed, setting, options["mirror"], options["trials"], task)
+
+
+def run_one_of(options: dict[str, Any], seed: int, executor: Any, task: Any) -> dict[str, Any]:
+    """The run of :func:`job_of` on ``executor`` (a ``--ros-executors`` run: bench/farm.py)."""
+    return run_job(job_of(options, seed, task), executor, task)
 
 
 class ProtocolRunner:

@@ -14,12 +14,13 @@ Measured per case:
   per update s_learner = (run wall time - time inside the executor) / updates;
 - over hosts, for every N in ``--hosts`` and R in ``--runs``: roll-outs/s of all runs together (roll-outs,
   evaluations included, over the longest run's wall time);
-- the targets' comparison, ``--pairs`` pairs of the same run in-process and over ROS with one executor
-  host (alternating which goes first): the update time T_1 over ROS against in-process, and for the arm the
-  ROS cost per roll-out, (T_1 - in-process update time) / k, against a bare round trip of one roll-out's
-  request/result between the learner host and an executor host (``pi2 bench transport``'s yardstick,
-  across hosts); from T_1 the serial part of an update over ROS, s = T_1 - k t_r (learner + transport; k
-  roll-outs per update);
+- the targets' comparison, ``--pairs`` lockstep runs (:func:`lockstep_run`): the same run over ROS with
+  one executor host and in-process, update for update in one learner process, so that both sides of every
+  update meet the same state of the machine: the update time T_1 over ROS against in-process, and for the
+  arm the ROS cost per roll-out, (T_1 - in-process update time) / k, against a bare round trip of one
+  roll-out's request/result between the learner host and the executor host, timed after every update
+  (``pi2 bench transport``'s yardstick, across hosts); from T_1 the serial part of an update over ROS,
+  s = T_1 - k t_r (learner + transport; k roll-outs per update);
 - the Amdahl projection with those numbers: an update over N hosts takes s + ceil(k / N) t_r, so one run's
   speed-up is T_1 / (s + ceil(k / N) t_r), bounded by T_1 / (s + t_r) from N = k on; R concurrent runs
   reach R k / (s + ceil(k R / N) t_r) roll-outs/s, bounded by the hosts' N / t_r;
@@ -39,7 +40,6 @@ import math
 import os
 import signal
 import sys
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -222,31 +222,137 @@ def _update_s(out: dict[str, Any], wall_s: float) -> float:
     return wall_s / _counts(out)[0]
 
 
-def yardstick(case: str, args: argparse.Namespace, reference: list[list[float]]) -> dict[str, Any]:
-    """The targets' comparison, pair by pair: the same run (seed 0) in-process and over ROS with one
-    executor host, which goes first alternating; for the arm also a bare cross-host round trip in every
-    pair. Ratios are geometric means over pairs with 90 % bootstrap intervals."""
-    from pi2_ros.bench.paired import median_interval, paired_ratio
+def _case_spec(case: str, args: argparse.Namespace) -> tuple[str, dict[str, Any], dict[str, Any]]:
+    """(task, task parameters, the job of seed 0) of a case: the run the targets' comparison times."""
+    task_name, _, runs, params = _case_runs(case, args, 1)
+    if case == "dog":
+        from pi2_ros.bench.dog import job_of
 
-    local, ros, floors, loads = [], [], [], []
-    for p in range(args.pairs):
-        loads.append(os.getloadavg()[0])
-        for side in ("local", "ros") if p % 2 == 0 else ("ros", "local"):
-            if side == "local":
-                ref = in_process(case, args, 1)
-                local.append(ref["per_run"][0]["update_s"])
-            else:
-                ros.append(over_hosts(case, args, 1, 1, reference)["update_s"])
-        if case == "viapoint50":
-            floors.append(cross_host_floor(case, args.round_trips)["round_trip_ms_median"])
-    out: dict[str, Any] = {"in_process_update_s": local, "ros_1_host_update_s": ros, "load": loads,
-                           "ros_1_host_over_in_process": paired_ratio(ros, local)}
+        return task_name, params[0], job_of(*runs[0])
+    return task_name, params[0], runs[0][0]
+
+
+def lockstep_run(spec: dict[str, Any], round_trips: int, warm_round_trips: int, ros_first: bool,
+                 executor: Any, task: Any) -> dict[str, Any]:
+    """The run of ``spec`` twice at once, update for update: over ROS (``executor``: the farm's pool, whose
+    executor is on another host) and in this process (serial executor, a task of its own). Each update is
+    timed on both sides, one right after the other, which side goes first alternating; with ``round_trips``
+    the update is followed by that many bare round trips of one roll-out's request/result to the echo of
+    the executor's host (:class:`~pi2_ros.bench.transport.RoundTrips`), and the run by
+    ``warm_round_trips`` more, one after the other (``pi2 bench transport``'s floor). Both curves must be
+    the same.
+
+    Returns the ROS run's curve and roll-outs (as a run's result); per update ``ros_update_s``,
+    ``local_update_s`` [s] and ``floor_ms`` (the median of its round trips [ms]); ``warm_floor_ms``, the
+    median of the round trips after the run [ms]."""
+    import rclpy
+
+    from pi2_ros.bench.transport import RoundTrips, request_messages
+    from pi2_ros.config import RunConfig, build_learner
+    from pi2_ros.core.executors import SerialExecutor
+    from pi2_ros.tasks import make_task
+
+    cfg = RunConfig.from_dict(spec["config"])
+    local_task = make_task(cfg.task, cfg.task_params)
+    learners = {"ros": build_learner(cfg, task, executor),
+                "local": build_learner(cfg, local_task, SerialExecutor(local_task))}
+    steps = {side: learner.updates() for side, learner in learners.items()}
+    times: dict[str, list[float]] = {"ros": [], "local": []}
+    floor_ms: list[float] = []
+    warm: list[float] = []
+    node = trips = None
+    try:
+        if round_trips:
+            msgs, _ = request_messages((cfg.task, cfg.task_params), 1)
+            node = rclpy.create_node("pi2_bench_lockstep_floor", context=executor.node.context)
+            trips = RoundTrips(node)
+            for _ in range(20):  # warm-up; also waits for the reply path to be matched
+                trips.exchange(msgs)
+        for u in range(learners["ros"].config.n_updates):
+            for side in ("ros", "local") if (u % 2 == 0) == ros_first else ("local", "ros"):
+                t0 = time.perf_counter()
+                next(steps[side])
+                times[side].append(time.perf_counter() - t0)
+            if trips is not None:
+                floor_ms.append(1e3 * float(np.median([trips.exchange(msgs) for _ in range(round_trips)])))
+        if trips is not None:
+            warm = [trips.exchange(msgs) for _ in range(warm_round_trips)]
+    finally:
+        if trips is not None:
+            trips.close()
+        if node is not None:
+            node.destroy_node()
+        close = getattr(local_task, "close", None)
+        if close is not None:
+            close()
+    ros, local = learners["ros"], learners["local"]
+    if ros.curve != local.curve:
+        raise RuntimeError("lockstep: the run over ROS and the same run in-process have different curves")
+    return {"curve": ros.curve, "rollouts": ros.n_rollouts, "ros_update_s": times["ros"],
+            "local_update_s": times["local"], "floor_ms": floor_ms,
+            "warm_floor_ms": 1e3 * float(np.median(warm)) if warm else None}
+
+
+#: bare round trips after every update of the arm's lockstep runs (their median is that update's floor)
+LOCKSTEP_ROUND_TRIPS = 3
+
+
+def yardstick(case: str, args: argparse.Namespace, reference: list[list[float]]) -> dict[str, Any]:
+    """The targets' comparison: ``--pairs`` lockstep runs (:func:`lockstep_run`, seed 0) on a learner host
+    with one executor host, which side starts alternating between runs. Per run, the mean update time
+    over ROS and in-process over the updates after the first (whose evaluation, 10 roll-outs and, once,
+    the executor's scene differ from the rest); for the arm also the ROS cost per roll-out, (ROS -
+    in-process) / k, over the run's bare round trip: the median of ``--round-trips`` one after the other
+    (the yardstick of ``pi2 bench transport``), and the median of those timed right after each update
+    (both ends idle before, as the roll-outs' messages find them). Ratios over runs: the geometric mean of
+    ROS / in-process, the median of cost / round trip, each with a 90 % bootstrap interval over runs."""
+    from pi2_ros.bench.farm import Farm
+    from pi2_ros.bench.paired import median_interval, paired_ratio
+    from pi2_ros.bench.transport import echo_argv
+
+    task_name, params, spec = _case_spec(case, args)
+    round_trips = LOCKSTEP_ROUND_TRIPS if case == "viapoint50" else 0
+    local, ros, floors, warm_floors, loads = [], [], [], [], []
+    with Farm(task_name, 1, hosts=True) as farm:
+        net = farm.network
+        if round_trips:
+            echo = echo_argv(_n_steps(task_name, params))
+            net.start("exec0", "echo", echo, log_path=farm.log_dir / "echo.log")
+        for p in range(args.pairs):
+            loads.append(os.getloadavg()[0])
+            run_args = [spec, round_trips, args.round_trips if round_trips else 0, p % 2 == 0]
+            out = farm.run("pi2_ros.bench.hosts:lockstep_run", [run_args], [params])[0]
+            if out["curve"] != reference[0]:
+                raise RuntimeError(f"{case}: a lockstep run's curve differs from the same run in-process")
+            ros.append(float(np.mean(out["ros_update_s"][1:])))
+            local.append(float(np.mean(out["local_update_s"][1:])))
+            if round_trips:
+                floors.append(float(np.median(out["floor_ms"])))
+                warm_floors.append(out["warm_floor_ms"])
+    result: dict[str, Any] = {"design": "lockstep", "in_process_update_s": local, "ros_1_host_update_s": ros,
+                              "load": loads, "ros_1_host_over_in_process": paired_ratio(ros, local)}
     if floors:
         cost = [1e3 * (r - i) / ROLLOUTS_PER_UPDATE for r, i in zip(ros, local, strict=True)]
-        out["floor_round_trip_ms"] = floors
-        out["ros_cost_ms_per_rollout"] = cost
-        out["ros_cost_over_floor"] = median_interval([c / f for c, f in zip(cost, floors, strict=True)])
-    return out
+        result["floor_round_trip_ms"] = warm_floors
+        result["ros_cost_ms_per_rollout"] = cost
+        result["ros_cost_over_floor"] = median_interval(
+            [c / f for c, f in zip(cost, warm_floors, strict=True)])
+        result["after_update_round_trip_ms"] = floors
+        result["ros_cost_over_after_update_round_trip"] = median_interval(
+            [c / f for c, f in zip(cost, floors, strict=True)])
+    return result
+
+
+def _n_steps(task_name: str, params: dict[str, Any]) -> int:
+    from pi2_ros.tasks import make_task
+
+    task = make_task(task_name, params)
+    try:
+        return task.dmp_config.n_steps
+    finally:
+        close = getattr(task, "close", None)
+        if close is not None:
+            close()
 
 
 def _rate_bits(rate: str) -> float:
@@ -256,37 +362,6 @@ def _rate_bits(rate: str) -> float:
         if rate.lower().endswith(unit):
             return float(rate[: -len(unit)]) * scale
     raise ValueError(f"rate {rate!r}: use tc units, e.g. 10mbit")
-
-
-def floor_main() -> int:
-    """The cross-host yardstick, run on the learner host: ``pi2 bench transport``'s bare round trip with its
-    echo on an executor host (argv: case JSON, round trips, the executor host's namespace); prints JSON."""
-    from pi2_ros.bench.transport import floor
-
-    name, params = json.loads(sys.argv[1])
-    print(json.dumps(floor((name, params), int(sys.argv[2]), far_side=["ip", "netns", "exec", sys.argv[3]])))
-    return 0
-
-
-def cross_host_floor(case: str, round_trips: int) -> dict[str, Any]:
-    """A bare rclpy round trip of one roll-out's request/result sizes between two emulated hosts."""
-    from pi2_ros.bench.netns import Network
-
-    spec = ("viapoint", {"n_dofs": 50}) if case == "viapoint50" else ("dog", {})
-    with Network(["learner", "exec0"]) as net:
-        argv = [
-            sys.executable,
-            "-c",
-            "import sys; from pi2_ros.bench.hosts import floor_main; sys.exit(floor_main())",
-            json.dumps(list(spec)),
-            str(round_trips),
-            net.hosts["exec0"].netns,
-        ]
-        log = Path(tempfile.mkdtemp(prefix="pi2-bench-hosts-")) / "floor.log"
-        proc = net.start("learner", "floor", argv, log_path=log)
-        if proc.wait(600) != 0:
-            raise RuntimeError(f"cross-host floor failed: {proc.output()[-2000:]}")
-        return json.loads(proc.output().strip().splitlines()[-1])
 
 
 def amdahl(
@@ -380,6 +455,13 @@ def run(args: argparse.Namespace) -> int:
             print(
                 f"  bare cross-host round trip {np.median(ys['floor_round_trip_ms']):.2f} ms; ROS cost per "
                 f"roll-out / that: {c['median']:.2f}x (90 % interval {c['low_90']:.2f}-{c['high_90']:.2f})",
+                flush=True,
+            )
+            a = ys["ros_cost_over_after_update_round_trip"]
+            print(
+                f"  round trip right after each update {np.median(ys['after_update_round_trip_ms']):.2f} ms; "
+                f"ROS cost per roll-out / that: {a['median']:.2f}x (90 % interval {a['low_90']:.2f}-"
+                f"{a['high_90']:.2f})",
                 flush=True,
             )
         for r, proj in row["amdahl"]["learner_serial"].items():

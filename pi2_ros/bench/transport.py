@@ -104,7 +104,7 @@ def first_requests(case: tuple[str, dict], k: int) -> tuple[list[Any], Any]:
     return [RolloutRequest("bench", 0, i, learner.theta, eps[i]) for i in range(k)], task
 
 
-def _requests(case: tuple[str, dict], k: int) -> tuple[list[Any], int]:
+def request_messages(case: tuple[str, dict], k: int) -> tuple[list[Any], int]:
     """K request messages as the learner would send them for this task, and N."""
     from pi2_ros.contract import RequestContext, request_to_msg
 
@@ -113,59 +113,72 @@ def _requests(case: tuple[str, dict], k: int) -> tuple[list[Any], int]:
     return [request_to_msg(r, ctx) for r in requests], task.dmp_config.n_steps
 
 
+class RoundTrips:
+    """Bare round trips from ``node`` to an :func:`echo_main` process: each request message published
+    as it is, answered by the echo with a result of the same size as a roll-out's. ``node`` gets an
+    executor of its own; :meth:`close` removes it."""
+
+    def __init__(self, node: Any, timeout: float = 30.0) -> None:
+        from rclpy.executors import SingleThreadedExecutor
+
+        from pi2_msgs.msg import RolloutRequest, RolloutResult
+        from pi2_ros.topics import WORK_QOS
+
+        self.node = node
+        self._executor = SingleThreadedExecutor(context=node.context)
+        self._executor.add_node(node)
+        self._got: list[int] = []
+        self._pub = node.create_publisher(RolloutRequest, "/pi2_bench/requests", WORK_QOS)
+        node.create_subscription(RolloutResult, "/pi2_bench/results", lambda m: self._got.append(m.rollout),
+                                 WORK_QOS)
+        deadline = time.monotonic() + timeout
+        while not (self._pub.get_subscription_count() and node.count_publishers("/pi2_bench/results")):
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"the round trips' echo was not seen within {timeout:.0f} s")
+            self._executor.spin_once(timeout_sec=0.05)
+
+    def exchange(self, batch: Sequence[Any]) -> float:
+        """Publish ``batch`` and wait for every answer; the wall time [s]."""
+        self._got.clear()
+        t0 = time.perf_counter()
+        for m in batch:
+            self._pub.publish(m)
+        while len(self._got) < len(batch):
+            self._executor.spin_once(timeout_sec=1.0)
+        return time.perf_counter() - t0
+
+    def close(self) -> None:
+        self._executor.shutdown()
+
+
+def echo_argv(n_steps: int) -> list[str]:
+    """The command line of the echo for a task of ``n_steps`` steps."""
+    return [sys.executable, "-c", "import sys; from pi2_ros.bench.transport import echo_main; echo_main()",
+            str(n_steps)]
+
+
 def floor(case: tuple[str, dict], round_trips: int, k: int = 5, far_side: Sequence[str] = ()
           ) -> dict[str, float]:
     """Bare round trips of this case's request/result sizes between two processes (``far_side``: a prefix
     of the echo's command line, e.g. ``ip netns exec HOST``, to put it on another host)."""
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.serialization import serialize_message
 
-    from pi2_msgs.msg import RolloutRequest, RolloutResult
+    from pi2_msgs.msg import RolloutResult
     from pi2_ros.processes import NodeProcess
-    from pi2_ros.topics import WORK_QOS
 
-    msgs, n_steps = _requests(case, k)
-    echo = NodeProcess(
-        "echo",
-        [
-            *far_side,
-            sys.executable,
-            "-c",
-            "import sys; from pi2_ros.bench.transport import echo_main; echo_main()",
-            str(n_steps),
-        ],
-    )
+    msgs, n_steps = request_messages(case, k)
+    echo = NodeProcess("echo", [*far_side, *echo_argv(n_steps)])
     context = rclpy.Context()
     rclpy.init(context=context)
+    node = trips = None
     try:
         node = rclpy.create_node("pi2_bench_floor", context=context)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        got: list[int] = []
-        pub = node.create_publisher(RolloutRequest, "/pi2_bench/requests", WORK_QOS)
-        node.create_subscription(
-            RolloutResult, "/pi2_bench/results", lambda m: got.append(m.rollout), WORK_QOS
-        )
-        deadline = time.monotonic() + 30
-        while time.monotonic() < deadline and not (
-            pub.get_subscription_count() and node.count_publishers("/pi2_bench/results")
-        ):
-            executor.spin_once(timeout_sec=0.05)
-
-        def exchange(batch: list[Any]) -> float:
-            got.clear()
-            t0 = time.perf_counter()
-            for m in batch:
-                pub.publish(m)
-            while len(got) < len(batch):
-                executor.spin_once(timeout_sec=1.0)
-            return time.perf_counter() - t0
-
+        trips = RoundTrips(node)
         for _ in range(20):  # warm-up; also waits for the reply path to be matched
-            exchange(msgs[:1])
-        rtt = [exchange(msgs[:1]) for _ in range(round_trips)]
-        burst = [exchange(msgs) / len(msgs) for _ in range(max(10, round_trips // 10))]
+            trips.exchange(msgs[:1])
+        rtt = [trips.exchange(msgs[:1]) for _ in range(round_trips)]
+        burst = [trips.exchange(msgs) / len(msgs) for _ in range(max(10, round_trips // 10))]
         return {
             "request_bytes": len(serialize_message(msgs[0])),
             "result_bytes": len(serialize_message(RolloutResult(state_costs=np.ones(n_steps).tolist()))),
@@ -174,8 +187,10 @@ def floor(case: tuple[str, dict], round_trips: int, k: int = 5, far_side: Sequen
             "burst_ms_per_message": 1e3 * float(np.median(burst)),
         }
     finally:
-        executor.shutdown()
-        node.destroy_node()
+        if trips is not None:
+            trips.close()
+        if node is not None:
+            node.destroy_node()
         context.try_shutdown()
         echo.stop()
 

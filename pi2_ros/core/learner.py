@@ -29,7 +29,7 @@ a learner built with ``state=`` continues bit-identically to an uninterrupted ru
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -521,6 +521,15 @@ class Learner:
     def learn(self, n_updates: int | None = None) -> list[float]:
         """Run ``n_updates`` (default config.n_updates) updates; returns the learning curve (noiseless costs,
         the first entry before any update when the run starts fresh)."""
+        for _ in self.updates(n_updates):
+            pass
+        return list(self.curve)
+
+    def updates(self, n_updates: int | None = None) -> Iterator[UpdateInfo]:
+        """:meth:`learn` one update at a time: yields each update's info once its callbacks have seen it,
+        and ends after ``n_updates`` (default config.n_updates) or after the update a callback stopped the
+        run at; the callbacks' ``on_end`` runs when the iteration ends. The first update's work includes the
+        evaluation before it (a fresh run's first curve entry)."""
         n_updates = self.config.n_updates if n_updates is None else n_updates
         pipeline = self.config.pipeline_evaluation and self.config.evaluate
         if self.config.evaluate and not self.curve:
@@ -535,8 +544,8 @@ class Learner:
             for cb in self.callbacks:
                 if cb.on_update(self, info) is False:
                     stop = True
+            yield info
             if stop:
                 break
         for cb in self.callbacks:
             cb.on_end(self)
-        return list(self.curve)
