@@ -4,9 +4,8 @@ namespaces only through the bench itself)."""
 
 from __future__ import annotations
 
-import math
-
 import argparse
+import math
 
 import pytest
 
@@ -19,7 +18,8 @@ from pi2_ros.tasks import make_task
 def test_a_lockstep_run_times_every_update_on_both_sides_and_has_the_run_s_own_curve():
     parser = argparse.ArgumentParser()
     viapoint.add_arguments(parser)
-    spec = viapoint.make_jobs(parser.parse_args(["--dofs", "2", "--seeds", "1", "--updates", "5"]), ["pi2"])[0]
+    options = parser.parse_args(["--dofs", "2", "--seeds", "1", "--updates", "5"])
+    spec = viapoint.make_jobs(options, ["pi2"])[0]
     alone = viapoint.run_one(spec)
     task = make_task("viapoint", spec["config"]["task_params"])
     calls = []
@@ -29,13 +29,13 @@ def test_a_lockstep_run_times_every_update_on_both_sides_and_has_the_run_s_own_c
             calls.append(len(requests))
             return super().execute(requests)
 
-    for ros_first in (True, False):
-        out = lockstep_run(spec, 0, 0, ros_first, Counting(task), task)
+    for block, ros_first in ((1, True), (1, False), (2, True)):
+        out = lockstep_run(spec, block, 0, 0, ros_first, Counting(task), task)
         assert out["curve"] == alone["curve"]
         assert len(out["ros_update_s"]) == len(out["local_update_s"]) == 5
         assert min(out["ros_update_s"] + out["local_update_s"]) > 0
         assert out["floor_ms"] == [] and out["warm_floor_ms"] is None
-    assert sum(calls) == 2 * alone["rollouts"] + 2 * len(alone["curve"])  # every roll-out, evaluations too
+    assert sum(calls) == 3 * alone["rollouts"] + 3 * len(alone["curve"])  # every roll-out, evaluations too
 
 
 def test_amdahl_one_run_is_bounded_by_its_serial_part_and_its_roll_outs_per_update():

@@ -15,12 +15,13 @@ Measured per case:
 - over hosts, for every N in ``--hosts`` and R in ``--runs``: roll-outs/s of all runs together (roll-outs,
   evaluations included, over the longest run's wall time);
 - the targets' comparison, ``--pairs`` lockstep runs (:func:`lockstep_run`): the same run over ROS with
-  one executor host and in-process, update for update in one learner process, so that both sides of every
-  update meet the same state of the machine: the update time T_1 over ROS against in-process, and for the
-  arm the ROS cost per roll-out, (T_1 - in-process update time) / k, against a bare round trip of one
-  roll-out's request/result between the learner host and the executor host, timed after every update
-  (``pi2 bench transport``'s yardstick, across hosts); from T_1 the serial part of an update over ROS,
-  s = T_1 - k t_r (learner + transport; k roll-outs per update);
+  one executor host and in-process, in one learner process, alternating in blocks of updates (every dog
+  update, every 10 arm updates), so that both sides meet the same state of the machine: the update time
+  T_1 over ROS against in-process, and for the arm the ROS cost per roll-out, (T_1 - in-process update
+  time) / k, against a bare round trip of one roll-out's request/result between the learner host and the
+  executor host, timed one after the other after the run (``pi2 bench transport``'s yardstick, across
+  hosts) and right after every block; from T_1 the serial part of an update over ROS, s = T_1 - k t_r
+  (learner + transport; k roll-outs per update);
 - the Amdahl projection with those numbers: an update over N hosts takes s + ceil(k / N) t_r, so one run's
   speed-up is T_1 / (s + ceil(k / N) t_r), bounded by T_1 / (s + t_r) from N = k on; R concurrent runs
   reach R k / (s + ceil(k R / N) t_r) roll-outs/s, bounded by the hosts' N / t_r;
@@ -232,19 +233,20 @@ def _case_spec(case: str, args: argparse.Namespace) -> tuple[str, dict[str, Any]
     return task_name, params[0], runs[0][0]
 
 
-def lockstep_run(spec: dict[str, Any], round_trips: int, warm_round_trips: int, ros_first: bool,
+def lockstep_run(spec: dict[str, Any], block: int, round_trips: int, warm_round_trips: int, ros_first: bool,
                  executor: Any, task: Any) -> dict[str, Any]:
-    """The run of ``spec`` twice at once, update for update: over ROS (``executor``: the farm's pool, whose
-    executor is on another host) and in this process (serial executor, a task of its own). Each update is
-    timed on both sides, one right after the other, which side goes first alternating; with ``round_trips``
-    the update is followed by that many bare round trips of one roll-out's request/result to the echo of
-    the executor's host (:class:`~pi2_ros.bench.transport.RoundTrips`), and the run by
+    """The run of ``spec`` twice at once, ``block`` updates at a time: over ROS (``executor``: the farm's
+    pool, whose executor is on another host) and in this process (serial executor, a task of its own).
+    Every update is timed; each block runs on both sides, one right after the other, which side goes first
+    alternating; with ``round_trips`` each block is followed by that many bare round trips of one
+    roll-out's request/result to the echo of the executor's host
+    (:class:`~pi2_ros.bench.transport.RoundTrips`), and the run by
     ``warm_round_trips`` more, one after the other (``pi2 bench transport``'s floor). Both curves must be
     the same.
 
-    Returns the ROS run's curve and roll-outs (as a run's result); per update ``ros_update_s``,
-    ``local_update_s`` [s] and ``floor_ms`` (the median of its round trips [ms]); ``warm_floor_ms``, the
-    median of the round trips after the run [ms]."""
+    Returns the ROS run's curve and roll-outs (as a run's result); per update ``ros_update_s`` and
+    ``local_update_s`` [s]; per block ``floor_ms`` (the median of its round trips [ms]); ``warm_floor_ms``,
+    the median of the round trips after the run [ms]."""
     import rclpy
 
     from pi2_ros.bench.transport import RoundTrips, request_messages
@@ -268,11 +270,13 @@ def lockstep_run(spec: dict[str, Any], round_trips: int, warm_round_trips: int, 
             trips = RoundTrips(node)
             for _ in range(20):  # warm-up; also waits for the reply path to be matched
                 trips.exchange(msgs)
-        for u in range(learners["ros"].config.n_updates):
-            for side in ("ros", "local") if (u % 2 == 0) == ros_first else ("local", "ros"):
-                t0 = time.perf_counter()
-                next(steps[side])
-                times[side].append(time.perf_counter() - t0)
+        n_updates = learners["ros"].config.n_updates
+        for b, first in enumerate(range(0, n_updates, block)):
+            for side in ("ros", "local") if (b % 2 == 0) == ros_first else ("local", "ros"):
+                for _ in range(first, min(first + block, n_updates)):
+                    t0 = time.perf_counter()
+                    next(steps[side])
+                    times[side].append(time.perf_counter() - t0)
             if trips is not None:
                 floor_ms.append(1e3 * float(np.median([trips.exchange(msgs) for _ in range(round_trips)])))
         if trips is not None:
@@ -293,8 +297,11 @@ def lockstep_run(spec: dict[str, Any], round_trips: int, warm_round_trips: int, 
             "warm_floor_ms": 1e3 * float(np.median(warm)) if warm else None}
 
 
-#: bare round trips after every update of the arm's lockstep runs (their median is that update's floor)
+#: bare round trips after every block of the arm's lockstep runs (their median is that block's floor)
 LOCKSTEP_ROUND_TRIPS = 3
+#: updates per block of a lockstep run: an arm update (~10 ms) is shorter than a wake-up's effects on the
+#: next one, so the sides switch every 10 updates; a dog update (~0.4 s) is not
+LOCKSTEP_BLOCK = {"viapoint50": 10, "dog": 1}
 
 
 def yardstick(case: str, args: argparse.Namespace, reference: list[list[float]]) -> dict[str, Any]:
@@ -320,7 +327,8 @@ def yardstick(case: str, args: argparse.Namespace, reference: list[list[float]])
             net.start("exec0", "echo", echo, log_path=farm.log_dir / "echo.log")
         for p in range(args.pairs):
             loads.append(os.getloadavg()[0])
-            run_args = [spec, round_trips, args.round_trips if round_trips else 0, p % 2 == 0]
+            run_args = [spec, LOCKSTEP_BLOCK[case], round_trips, args.round_trips if round_trips else 0,
+                        p % 2 == 0]
             out = farm.run("pi2_ros.bench.hosts:lockstep_run", [run_args], [params])[0]
             if out["curve"] != reference[0]:
                 raise RuntimeError(f"{case}: a lockstep run's curve differs from the same run in-process")
