@@ -20,8 +20,8 @@ Measured per case:
   T_1 over ROS against in-process, and for the arm the ROS cost per roll-out, (T_1 - in-process update
   time) / k, against a bare round trip of one roll-out's request/result between the learner host and the
   executor host, timed one after the other after the run (``pi2 bench transport``'s yardstick, across
-  hosts) and right after every block; from T_1 the serial part of an update over ROS, s = T_1 - k t_r
-  (learner + transport; k roll-outs per update);
+  hosts) and right after every block; the serial part of an update over ROS, s = s_learner + (T_1 -
+  in-process update time) (the learner's own work and what ROS adds to an update; k roll-outs per update);
 - the Amdahl projection with those numbers: an update over N hosts takes s + ceil(k / N) t_r, so one run's
   speed-up is T_1 / (s + ceil(k / N) t_r), bounded by T_1 / (s + t_r) from N = k on; R concurrent runs
   reach R k / (s + ceil(k R / N) t_r) roll-outs/s, bounded by the hosts' N / t_r;
@@ -396,8 +396,9 @@ def amdahl(
 def projections(rollout_s: float, learner_serial_s: float, ros_serial_s: float, hosts: list[int],
                 runs: list[int]) -> dict[str, Any]:
     """:func:`amdahl` for every run count with two serial parts: the learner's own work per update
-    measured in-process (what a learner host with a core of its own pays), and T_1 - k t_r over ROS (what
-    this machine paid, transport and contention for its cores included)."""
+    measured in-process (what a learner host with a core of its own pays), and that plus what ROS added
+    to an update in the targets' pairs (what this machine paid, transport and contention for its cores
+    included)."""
     return {
         "learner_serial": {str(r): amdahl(rollout_s, learner_serial_s, hosts, r) for r in runs},
         "ros_serial": {str(r): amdahl(rollout_s, ros_serial_s, hosts, r) for r in runs},
@@ -446,7 +447,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"  targets: {args.pairs} pairs, in-process / over 1 executor host", flush=True)
         ys = row["targets"] = yardstick(case, args, ref["curves"])
         t1 = float(np.median(ys["ros_1_host_update_s"]))
-        serial = max(0.0, t1 - ROLLOUTS_PER_UPDATE * t_r)
+        # what ROS adds to an update is serial (the learner waits for it), measured within each pair
+        added = float(np.median([r - i for r, i in zip(ys["ros_1_host_update_s"], ys["in_process_update_s"],
+                                                         strict=True)]))
+        serial = s_learner + max(0.0, added)
         row["ros_update_s_1_host"] = t1
         row["serial_s_per_update_over_ros"] = serial
         hosts = sorted({1, 2, 3, 4, 6, 8, 16, 32, 64, *args.hosts})
