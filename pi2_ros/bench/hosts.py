@@ -61,7 +61,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--round-trips", type=int, default=200, help="bare round trips for the yardstick")
     parser.add_argument("--repeats", type=int, default=1, help="repeats of every scaling measurement")
     parser.add_argument("--pairs", type=int, default=4,
-                        help="pairs of the targets' comparison (in-process / over 1 executor host)")
+                        help="lockstep runs of the targets' comparison, each over 1 executor host and "
+                             "in-process at once")
     parser.add_argument("--json", type=Path, help="write the figures here")
 
 
@@ -444,7 +445,7 @@ def run(args: argparse.Namespace) -> int:
                         flush=True,
                     )
         row["scaling"] = scaling
-        print(f"  targets: {args.pairs} pairs, in-process / over 1 executor host", flush=True)
+        print(f"  targets: {args.pairs} lockstep runs, in-process / over 1 executor host", flush=True)
         ys = row["targets"] = yardstick(case, args, ref["curves"])
         t1 = float(np.median(ys["ros_1_host_update_s"]))
         # what ROS adds to an update is serial (the learner waits for it), measured within each pair
