@@ -24,7 +24,7 @@ from collections.abc import Callable, Mapping, Sequence
 from contextlib import AbstractContextManager
 from pathlib import Path
 
-__all__ = ["PARENT_ENV", "NodeProcess", "ros2_run_path", "watch_parent"]
+__all__ = ["PARENT_ENV", "NodeProcess", "python_command", "ros2_run_path", "watch_parent"]
 
 #: Environment variable holding the pid of the process that started a node and that the node ends with.
 PARENT_ENV = "PI2_PARENT_PID"
@@ -181,6 +181,15 @@ class NodeProcess(AbstractContextManager):
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
+
+
+def python_command(code: str, *args: str) -> list[str]:
+    """The command line that runs ``code`` with this interpreter, ``args`` as its ``sys.argv[1:]``.
+
+    ``-P``: the working directory is not put first on ``sys.path``, so a child imports the package this
+    interpreter has installed, as the nodes started through ``ros2 run`` do, and not a checkout (of
+    another version, say) that the command happens to run in."""
+    return [sys.executable, "-P", "-c", code, *args]
 
 
 def ros2_run_path(package: str, executable: str) -> Path:

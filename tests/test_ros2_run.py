@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from pi2_ros.processes import ros2_run_path
+from pi2_ros.processes import python_command, ros2_run_path
 
 TARGETS = [
     ("pi2_ros", "learner"),
@@ -50,6 +50,19 @@ def test_unknown_package_is_a_clear_error(monkeypatch):
         ros2_run_path("no_such_pkg", "x")
     with pytest.raises(FileNotFoundError, match="has no executable 'nope'"):
         ros2_run_path("pi2_ros", "nope")
+
+
+def test_child_python_commands_import_the_installed_package_not_one_in_the_working_directory(tmp_path):
+    shadow = tmp_path / "pi2_ros"
+    shadow.mkdir()
+    (shadow / "__init__.py").write_text('raise ImportError("the working directory\'s pi2_ros")\n')
+    import pi2_ros
+
+    argv = python_command("import sys, pi2_ros; print(pi2_ros.__file__, sys.argv[1:])", "a", "b")
+    out = subprocess.run(argv, cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split()[0] == pi2_ros.__file__
+    assert out.stdout.strip().endswith("['a', 'b']")
 
 
 def test_pi2_command_help():

@@ -183,7 +183,7 @@ class Farm(AbstractContextManager):
         """
         import json
 
-        from pi2_ros.processes import NodeProcess
+        from pi2_ros.processes import NodeProcess, python_command
 
         procs = []
         folder = Path(tempfile.mkdtemp(prefix="runs-", dir=self.log_dir))
@@ -192,9 +192,9 @@ class Farm(AbstractContextManager):
                 job = {"fn": fn, "task": self.task, "task_params": params, "args": list(args), "index": i,
                        "executors": self.n_executors, "wait_s": wait_s}
                 (folder / f"job{i}.json").write_text(json.dumps(job, default=_plain))
-                argv = [sys.executable, "-c", "import sys; from pi2_ros.bench.farm import learner_main; "
-                        "sys.exit(learner_main())", str(folder / f"job{i}.json"),
-                        str(folder / f"out{i}.json")]
+                argv = python_command("import sys; from pi2_ros.bench.farm import learner_main; "
+                                      "sys.exit(learner_main())", str(folder / f"job{i}.json"),
+                                      str(folder / f"out{i}.json"))
                 log = folder / f"run{i}.log"
                 procs.append(self.network.start("learner", f"run{i}", argv, log_path=log)
                              if self.network is not None else NodeProcess(f"run{i}", argv, log_path=log))

@@ -91,8 +91,10 @@ def training_seconds(log: str) -> float:
 def node_command(entry: str, ros_args: list[str]) -> list[str]:
     """The command line of the learner or executor node (``entry``) with these ROS arguments."""
     module = {"learner": "pi2_ros.learner_node", "executor": "pi2_ros.executor_node"}[entry]
-    return [sys.executable, "-c", f"import sys; from {module} import main; sys.exit(main())",
-            "--ros-args", *ros_args]
+    from pi2_ros.processes import python_command
+
+    return python_command(f"import sys; from {module} import main; sys.exit(main())", "--ros-args",
+                          *ros_args)
 
 
 def start_executors(name: str, case: dict[str, Any], work: Path) -> list[Any]:

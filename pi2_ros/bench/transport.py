@@ -153,8 +153,9 @@ class RoundTrips:
 
 def echo_argv(n_steps: int) -> list[str]:
     """The command line of the echo for a task of ``n_steps`` steps."""
-    return [sys.executable, "-c", "import sys; from pi2_ros.bench.transport import echo_main; echo_main()",
-            str(n_steps)]
+    from pi2_ros.processes import python_command
+
+    return python_command("from pi2_ros.bench.transport import echo_main; echo_main()", str(n_steps))
 
 
 def floor(case: tuple[str, dict], round_trips: int, k: int = 5, far_side: Sequence[str] = ()
