@@ -24,3 +24,8 @@ def test_the_library_example_learns_on_the_core_alone(capsys):
     assert len(curve) == 61
     assert curve[-1] < 0.2 * curve[0], f"the example did not learn: {curve[0]} -> {curve[-1]}"
     assert "noiseless cost" in capsys.readouterr().out
+    for block in blocks[1:]:  # the later examples go on with the same learner
+        exec(compile(block, str(DOC), "exec"), namespace)
+    stepped = [line.split() for line in capsys.readouterr().out.splitlines()]
+    assert [int(u) for u, _ in stepped] == list(range(60, 120))  # updates() went on where learn() ended
+    assert [float(c) for _, c in stepped] == namespace["learner"].curve[61:]
