@@ -419,11 +419,14 @@ def _with(m: msg.RolloutRequest, **fields: Any) -> msg.RolloutRequest:
     return out
 
 
-def _same_definition(a: RequestContext, b: RequestContext, b_msg: msg.DmpDefinition) -> bool:
-    """Whether ``a`` has the definition of ``b`` (whose message is ``b_msg``)."""
+def _own_definition(a: RequestContext, b: RequestContext, b_msg: msg.DmpDefinition) -> msg.DmpDefinition:
+    """``a``'s DmpDefinition message where it differs from ``b``'s (whose message is ``b_msg``), else an empty
+    one (the batch carries it)."""
     if a.dmp is b.dmp:
-        return np.array_equal(a.start, b.start) and np.array_equal(a.goal, b.goal)
-    return dmp_to_msg(a.dmp, a.start, a.goal) == b_msg
+        same = np.array_equal(a.start, b.start) and np.array_equal(a.goal, b.goal)
+        return msg.DmpDefinition() if same else dmp_to_msg(a.dmp, a.start, a.goal)
+    own = dmp_to_msg(a.dmp, a.start, a.goal)
+    return msg.DmpDefinition() if own == b_msg else own
 
 
 def request_batch(items: Sequence[tuple[RolloutRequest, RequestContext]],
@@ -441,10 +444,9 @@ def request_batch(items: Sequence[tuple[RolloutRequest, RequestContext]],
     packed = []
     for request, context in items:
         own_theta = request.theta is not first.theta and not np.array_equal(request.theta, theta)
-        own_dmp = not _same_definition(context, first_context, dmp)
         packed.append(_request_msg(
             request, context, _f64(request.theta) if own_theta else array.array("d"),
-            dmp_to_msg(context.dmp, context.start, context.goal) if own_dmp else msg.DmpDefinition()))
+            _own_definition(context, first_context, dmp)))
     return msg.RolloutRequestBatch(contract_version=CONTRACT_VERSION, theta=_f64(theta), dmp=dmp,
                                    requests=packed)
 

@@ -66,6 +66,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", type=Path, help="write the figures here")
 
 
+def _close(task: Any) -> None:
+    """Release a task's resources (the dog's pybullet scene), if it holds any."""
+    close = getattr(task, "close", None)
+    if close is not None:
+        close()
+
+
 class _Timed:
     """An executor that times its inner executor's work (the roll-outs) and counts them."""
 
@@ -144,9 +151,7 @@ def in_process(case: str, args: argparse.Namespace, n_runs: int) -> dict[str, An
                 "update_s": _update_s(out, wall),
             }
         )
-        close = getattr(task, "close", None)
-        if close:
-            close()
+        _close(task)
     rollout_s = float(np.median([r["executor_s"] / r["rollouts"] for r in per_run]))
     serial_s = float(np.median([(r["wall_s"] - r["executor_s"]) / r["updates"] for r in per_run]))
     return {
@@ -287,9 +292,7 @@ def lockstep_run(spec: dict[str, Any], block: int, round_trips: int, warm_round_
             trips.close()
         if node is not None:
             node.destroy_node()
-        close = getattr(local_task, "close", None)
-        if close is not None:
-            close()
+        _close(local_task)
     ros, local = learners["ros"], learners["local"]
     if ros.curve != local.curve:
         raise RuntimeError("lockstep: the run over ROS and the same run in-process have different curves")
@@ -311,7 +314,7 @@ def yardstick(case: str, args: argparse.Namespace, reference: list[list[float]])
     over ROS and in-process over the updates after the first (whose evaluation, 10 roll-outs and, once,
     the executor's scene differ from the rest); for the arm also the ROS cost per roll-out, (ROS -
     in-process) / k, over the run's bare round trip: the median of ``--round-trips`` one after the other
-    (the yardstick of ``pi2 bench transport``), and the median of those timed right after each update
+    (the yardstick of ``pi2 bench transport``), and the median of those timed right after each block
     (both ends idle before, as the roll-outs' messages find them). Ratios over runs: the geometric mean of
     ROS / in-process, the median of cost / round trip, each with a 90 % bootstrap interval over runs."""
     from pi2_ros.bench.farm import Farm
@@ -359,9 +362,7 @@ def _n_steps(task_name: str, params: dict[str, Any]) -> int:
     try:
         return task.dmp_config.n_steps
     finally:
-        close = getattr(task, "close", None)
-        if close is not None:
-            close()
+        _close(task)
 
 
 def _rate_bits(rate: str) -> float:
@@ -472,7 +473,7 @@ def run(args: argparse.Namespace) -> int:
             )
             a = ys["ros_cost_over_after_update_round_trip"]
             print(
-                f"  round trip right after each update {np.median(ys['after_update_round_trip_ms']):.2f} ms; "
+                f"  round trip right after each block {np.median(ys['after_update_round_trip_ms']):.2f} ms; "
                 f"ROS cost per roll-out / that: {a['median']:.2f}x (90 % interval {a['low_90']:.2f}-"
                 f"{a['high_90']:.2f})",
                 flush=True,
