@@ -4,7 +4,9 @@
 (:mod:`pi2_ros.tasks`); with ``task`` unset it serves every installed task. ``ros2 run pi2_sim arm_sim`` and
 ``dog_sim`` are this node for the via-point arm and the dog. The node is thin: :mod:`pi2_ros.contract`
 turns a request into core objects (refusing a malformed one with a result that says why),
-:func:`pi2_ros.core.task.run_rollout` executes it, and the contract turns the result back into a message.
+:func:`pi2_ros.core.executors.batch_executor` runs a batch's requests (in one vectorised pass when the task
+can, as the via-point arm can; else one after the other), and the contract turns each result back into a
+message.
 Topics and QoS are described in msg_defs/README.md.
 """
 
@@ -13,6 +15,7 @@ from __future__ import annotations
 import os
 import socket
 import time
+from typing import Any
 
 from rclpy.node import Node
 
@@ -25,7 +28,7 @@ from pi2_ros.contract import (
     refused_result,
     result_to_msg,
 )
-from pi2_ros.core.task import run_rollout
+from pi2_ros.core.executors import batch_executor
 from pi2_ros.heartbeat import Heartbeat
 from pi2_ros.node_main import run_node
 from pi2_ros.parameters import Param, ParameterError, declare_all
@@ -67,7 +70,7 @@ class TaskExecutorNode(Node):
             key = load_key(p["key_file"])
         except KeyFileError as exc:
             raise ParameterError(f"parameter 'key_file': {exc}") from exc
-        self._endpoint = RolloutEndpoint(self, self._serve, self.executor_id, key)
+        self._endpoint = RolloutEndpoint(self, self._serve, self.executor_id, key, self._serve_batch)
         self._heartbeat = Heartbeat(self, self._status, self.heartbeat_period, key)
         self.get_logger().info(
             f"executor {self.executor_id} ready for tasks {self.tasks} (run key {key.key_id})")
@@ -82,21 +85,48 @@ class TaskExecutorNode(Node):
     def close(self) -> None:
         self._heartbeat.close()
 
-    def _serve(self, m: RolloutRequest) -> RolloutResult | None:
+    def _serve(self, m: RolloutRequest) -> RolloutResult:
         """Run one request meant for this executor (a refused result for a malformed one)."""
-        t0 = time.perf_counter()
-        try:
-            request, context, task = accept_request(m, self.tasks, self._task_for, self._definitions)
-        except ContractError as exc:
-            self.get_logger().warning(f"refused roll-out {m.update}/{m.rollout} of run {m.run_id!r}: {exc}")
-            return refused_result(m, self.executor_id, str(exc))
-        result = run_rollout(task, request, keep_trajectory=context.return_trajectory)
-        self._done += 1
-        elapsed = time.perf_counter() - t0
-        return result_to_msg(result, self.executor_id, context.attempt, elapsed)
+        return self._serve_batch([m])[0]
+
+    def _serve_batch(self, ms: list[RolloutRequest]) -> list[RolloutResult]:
+        """Run the requests of a batch meant for this executor, in order; a malformed one is refused alone.
+
+        Consecutive requests for the same task (and trajectory choice) run together through
+        :func:`~pi2_ros.core.executors.batch_executor`; each result's ``execution_time`` is its share of
+        their wall time [s] (equal shares: one pass computes them together).
+        """
+        out: list[RolloutResult | None] = [None] * len(ms)
+        groups: list[tuple[Any, bool, list[tuple[int, Any, int]]]] = []  # (task, trajectory, [(i, req, try)])
+        for i, m in enumerate(ms):
+            try:
+                request, context, task = accept_request(m, self.tasks, self._task_for, self._definitions)
+            except ContractError as exc:
+                self.get_logger().warning(
+                    f"refused roll-out {m.update}/{m.rollout} of run {m.run_id!r}: {exc}")
+                out[i] = refused_result(m, self.executor_id, str(exc))
+                continue
+            except Exception as exc:  # e.g. a task too large to build (MemoryError): this request's answer
+                self.get_logger().error(f"roll-out {m.update}/{m.rollout} of run {m.run_id!r}: "
+                                        f"{type(exc).__name__}: {exc}")
+                out[i] = refused_result(m, self.executor_id, f"{type(exc).__name__}: {exc}")
+                continue
+            keep = context.return_trajectory
+            if not groups or groups[-1][0] is not task or groups[-1][1] != keep:
+                groups.append((task, keep, []))
+            groups[-1][2].append((i, request, context.attempt))
+        for task, keep, items in groups:
+            t0 = time.perf_counter()
+            results = batch_executor(task, keep).execute([request for _, request, _ in items])
+            share = (time.perf_counter() - t0) / len(items)
+            for (i, _, attempt), result in zip(items, results, strict=True):
+                out[i] = result_to_msg(result, self.executor_id, attempt, share)
+            self._done += len(items)
+        return out  # type: ignore[return-value]  # every entry is set above
 
 
-DESCRIPTION = "Executor node for any installed task: runs roll-outs in-process (Task.simulate)."
+DESCRIPTION = ("Executor node for any installed task: runs roll-outs in-process (Task.simulate; a batch in "
+               "one pass where the task has simulate_batch).")
 
 
 def main() -> int:

@@ -2,8 +2,10 @@
 
 An executor node hands each request message meant for it to its ``handle`` function, which returns the
 result message (or None when the result will come later, as on a robot: the node then sends it with
-:meth:`RolloutEndpoint.publish`). A RolloutRequestBatch is answered with one RolloutResultBatch of the results
-``handle`` returned, a single RolloutRequest with a single RolloutResult. Topics and QoS:
+:meth:`RolloutEndpoint.publish`); a node that runs a batch's requests together (a simulation, in one
+vectorised pass) gives ``handle_batch`` too, which gets the batch's checked requests at once. A
+RolloutRequestBatch is answered with one RolloutResultBatch of the results returned, a single RolloutRequest
+with a single RolloutResult. Topics and QoS:
 :mod:`pi2_ros.topics`, msg_defs/README.md.
 
 Before ``handle`` sees a request, the endpoint checks it in this order, and answers a failed check with a
@@ -15,7 +17,8 @@ refused result saying why (docs/security.md):
 3. signed with this executor's run key (the batch's signature covers a batched request): only the learner
    that holds the key gives work.
 
-Anything ``handle`` raises is answered as a refusal naming the exception, and the executor goes on serving.
+Anything ``handle`` (``handle_batch``) raises is answered as a refusal naming the exception, for the request
+(every request of the call), and the executor goes on serving.
 Every result and refusal leaves signed with the run key over its request's nonce.
 
 An executor shared by several runs (learners) answers their batches in turn (:mod:`pi2_ros.fair_queue`):
@@ -58,6 +61,8 @@ class RolloutEndpoint:
     Args:
         node: the executor node.
         handle: request message -> result message, or None (answered later with :meth:`publish`).
+        handle_batch: optional, request messages -> their result messages (or None each), in order; used for
+            the requests of a batch instead of ``handle``.
         executor_id: this executor's id: requests addressed to another one are not its business.
         key: the run key requests must be signed with, and results are signed with.
 
@@ -67,9 +72,12 @@ class RolloutEndpoint:
     """
 
     def __init__(self, node: Node, handle: Callable[[RolloutRequest], RolloutResult | None], executor_id: str,
-                 key: RunKey) -> None:
+                 key: RunKey,
+                 handle_batch: Callable[[list[RolloutRequest]], list[RolloutResult | None]] | None = None
+                 ) -> None:
         self._node = node
         self._handle = handle
+        self._handle_batch = handle_batch
         self.executor_id = executor_id
         self._key = key
         self.busy = False
@@ -136,7 +144,11 @@ class RolloutEndpoint:
 
     def _answer_batch(self, batch: RolloutRequestBatch, signed: bool) -> None:
         mine = [m for m in batch_requests(batch) if self._mine(m)]
-        results = [r for r in (self._answer(m, signed) for m in mine) if r is not None]
+        if self._handle_batch is None:
+            answers = [self._answer(m, signed) for m in mine]
+        else:
+            answers = self._answer_together(mine, signed)
+        results = [r for r in answers if r is not None]
         if results:
             self._batches.publish(RolloutResultBatch(contract_version=CONTRACT_VERSION, results=results))
 
@@ -145,7 +157,8 @@ class RolloutEndpoint:
         self.refused.add(reason, f"roll-out {m.update}/{m.rollout} of run {m.run_id[:64]!r}: {why[:500]}")
         return self._sign(refused_result(m, self.executor_id, why), m.nonce)
 
-    def _answer(self, m: RolloutRequest, signed: bool) -> RolloutResult | None:
+    def _check(self, m: RolloutRequest, signed: bool) -> RolloutResult | None:
+        """The refusal of ``m`` if it breaks the contract or is not signed, else None."""
         try:
             check_version(m)
             request_bounds(m)
@@ -155,21 +168,60 @@ class RolloutEndpoint:
             return self._refuse(m, "refused requests not signed with this executor's run key",
                                 "request not signed with this executor's run key "
                                 f"(key id {self._key.key_id})")
-        self.busy = True
-        try:
-            result = self._handle(m)
-        except Exception as exc:  # one request's failure, whatever it is, is that request's answer
-            self._node.get_logger().error(
-                f"roll-out {m.update}/{m.rollout}: {traceback.format_exc()[-2000:]}")
-            return self._refuse(m, "requests whose handling raised", f"{type(exc).__name__}: {exc}")
-        finally:
-            self.busy = False
+        return None
+
+    def _raised(self, ms: list[RolloutRequest], exc: Exception) -> list[RolloutResult | None]:
+        # one call's failure, whatever it is, is the answer of the requests it was given
+        first = ms[0]
+        more = f" and {len(ms) - 1} more" if len(ms) > 1 else ""
+        self._node.get_logger().error(
+            f"roll-out {first.update}/{first.rollout}{more}: {traceback.format_exc()[-2000:]}")
+        return [self._refuse(m, "requests whose handling raised", f"{type(exc).__name__}: {exc}") for m in ms]
+
+    def _finish(self, m: RolloutRequest, result: RolloutResult | None) -> RolloutResult | None:
+        """Sign ``handle``'s result; for None, keep the nonce until :meth:`publish` sends the result."""
         if result is None:
             self._later[(m.run_id, m.update, m.rollout, m.attempt)] = m.nonce
             while len(self._later) > _MAX_LATER:
                 self._later.popitem(last=False)
             return None
         return self._sign(result, m.nonce)
+
+    def _answer(self, m: RolloutRequest, signed: bool) -> RolloutResult | None:
+        refusal = self._check(m, signed)
+        if refusal is not None:
+            return refusal
+        self.busy = True
+        try:
+            result = self._handle(m)
+        except Exception as exc:
+            return self._raised([m], exc)[0]
+        finally:
+            self.busy = False
+        return self._finish(m, result)
+
+    def _answer_together(self, ms: list[RolloutRequest], signed: bool) -> list[RolloutResult | None]:
+        """:meth:`_answer` for a batch's requests, the checked ones through one ``handle_batch`` call."""
+        answers: list[RolloutResult | None] = [self._check(m, signed) for m in ms]
+        todo = [i for i, a in enumerate(answers) if a is None]
+        if not todo:
+            return answers
+        run = [ms[i] for i in todo]
+        self.busy = True
+        try:
+            results = self._handle_batch(run)  # type: ignore[misc]  # set: the caller checked
+            if len(results) != len(run):
+                raise RuntimeError(f"handle_batch returned {len(results)} results for {len(run)} requests")
+        except Exception as exc:
+            results = self._raised(run, exc)
+            for i, r in zip(todo, results, strict=True):
+                answers[i] = r
+            return answers
+        finally:
+            self.busy = False
+        for i, m, r in zip(todo, run, results, strict=True):
+            answers[i] = self._finish(m, r)
+        return answers
 
     def _sign(self, result: RolloutResult, nonce: str) -> RolloutResult:
         return self._key.sign(result, nonce)

@@ -29,6 +29,19 @@ def start_executor(tmp_path: Path, executor_id: str, entry: str = "arm_sim") -> 
     return NodeProcess(executor_id, argv, log_path=tmp_path / f"{executor_id}.log")
 
 
+def wait_executor_matched(node: Any, spin: Any, pub: Any, results_topic: str, executor: NodeProcess,
+                          timeout: float = 60.0) -> None:
+    """Spin until ``pub`` reaches the started ``executor``, its results publisher reaches ``node`` and it has
+    said it is ready (AssertionError with its output after ``timeout`` s)."""
+    import time
+
+    deadline = time.monotonic() + timeout
+    while not (pub.get_subscription_count() and node.count_publishers(results_topic)):
+        assert time.monotonic() < deadline, executor.output()
+        spin.spin_once(timeout_sec=0.05)
+    assert executor.wait_for_output("ready", timeout), executor.output()
+
+
 def write_learner_params(path: Path, **params: Any) -> Path:
     """The learner's parameter file at ``path`` (a path among the values is written as its string)."""
     values = {k: str(v) if isinstance(v, Path) else v for k, v in params.items()}

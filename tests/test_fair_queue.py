@@ -45,7 +45,7 @@ def test_an_executor_answers_the_runs_in_turn_not_first_come_first_served(tmp_pa
 
     import numpy as np
     import rclpy
-    from rosprocs import start_executor
+    from rosprocs import start_executor, wait_executor_matched
 
     from pi2_msgs.msg import RolloutRequestBatch, RolloutResultBatch
     from pi2_ros.contract import RequestContext, request_batch
@@ -75,11 +75,7 @@ def test_an_executor_answers_the_runs_in_turn_not_first_come_first_served(tmp_pa
     pub = node.create_publisher(RolloutRequestBatch, REQUEST_BATCHES, WORK_QOS)
     executor = start_executor(tmp_path, "arm_fair")
     try:
-        deadline = time.monotonic() + 60
-        while not (pub.get_subscription_count() and node.count_publishers(RESULT_BATCHES)):
-            assert time.monotonic() < deadline, executor.output()
-            spin.spin_once(timeout_sec=0.05)
-        assert executor.wait_for_output("ready", 60), executor.output()
+        wait_executor_matched(node, spin, pub, RESULT_BATCHES, executor)
         executor.signal_group(signal.SIGSTOP)
         for m in [batch("a", u) for u in range(4)] + [batch("b", 0)]:
             pub.publish(m)

@@ -126,3 +126,18 @@ def test_vectorised_executor_gives_the_serial_executors_results_bit_for_bit():
     bad = [*requests[:2], RolloutRequest("r", 0, 2, theta, np.full((n, *theta.shape), np.nan))]
     results = VectorisedExecutor(task).execute(bad)  # one bad roll-out fails alone
     assert [r.status for r in results] == ["ok", "ok", "failed"]
+
+
+def test_batch_executor_runs_a_batch_in_one_pass_only_where_that_gives_the_same_results():
+    from pi2_ros.core.executors import SerialExecutor, VectorisedExecutor, batch_executor, vectorises
+
+    class Seeded(ViaPointTask):
+        def reset(self, seed=None):  # randomness of its own: reset before each roll-out, one at a time
+            self.last_seed = seed
+
+    arm = ViaPointTask(n_dofs=2)
+    assert vectorises(arm) and isinstance(batch_executor(arm), VectorisedExecutor)
+    # a trajectory is kept only one roll-out at a time; a seeded task is reset per roll-out
+    assert isinstance(batch_executor(arm, keep_trajectory=True), SerialExecutor)
+    seeded = Seeded(n_dofs=2)
+    assert not vectorises(seeded) and isinstance(batch_executor(seeded), SerialExecutor)

@@ -10,7 +10,8 @@ identical, or the bench fails.
 
 Measured per case:
 
-- in-process, alone (one process, serial executor): per roll-out time t_r and the learner's serial time
+- in-process, alone (one process, each batch run as an executor node runs it: one vectorised pass for the
+  arm, one roll-out after the other for the dog): per roll-out time t_r and the learner's serial time
   per update s_learner = (run wall time - time inside the executor) / updates;
 - over hosts, for every N in ``--hosts`` and R in ``--runs``: roll-outs/s of all runs together (roll-outs,
   evaluations included, over the longest run's wall time);
@@ -128,15 +129,16 @@ def _counts(out: dict[str, Any]) -> tuple[int, int]:
 
 
 def in_process(case: str, args: argparse.Namespace, n_runs: int) -> dict[str, Any]:
-    """Every seed's run in this process, serially, timed: the reference curves and t_r, s_learner."""
-    from pi2_ros.core.executors import SerialExecutor
+    """Every seed's run in this process, serially, timed: the reference curves and t_r, s_learner. Batches
+    run as an executor node runs them (:func:`~pi2_ros.core.executors.batch_executor`)."""
+    from pi2_ros.core.executors import batch_executor
     from pi2_ros.tasks import make_task
 
     task_name, fn, runs, params = _case_runs(case, args, n_runs)
     curves, per_run = [], []
     for run_args, p in zip(runs, params, strict=True):
         task = make_task(task_name, p)
-        timed = _Timed(SerialExecutor(task))
+        timed = _Timed(batch_executor(task))
         t0 = time.perf_counter()
         out = _call(fn, run_args, timed, task)
         wall = time.perf_counter() - t0
@@ -257,13 +259,13 @@ def lockstep_run(spec: dict[str, Any], block: int, round_trips: int, warm_round_
 
     from pi2_ros.bench.transport import RoundTrips, request_messages
     from pi2_ros.config import RunConfig, build_learner
-    from pi2_ros.core.executors import SerialExecutor
+    from pi2_ros.core.executors import batch_executor
     from pi2_ros.tasks import make_task
 
     cfg = RunConfig.from_dict(spec["config"])
     local_task = make_task(cfg.task, cfg.task_params)
     learners = {"ros": build_learner(cfg, task, executor),
-                "local": build_learner(cfg, local_task, SerialExecutor(local_task))}
+                "local": build_learner(cfg, local_task, batch_executor(local_task))}
     steps = {side: learner.updates() for side, learner in learners.items()}
     times: dict[str, list[float]] = {"ros": [], "local": []}
     floor_ms: list[float] = []

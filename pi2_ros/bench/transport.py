@@ -197,19 +197,19 @@ def floor(case: tuple[str, dict], round_trips: int, k: int = 5, far_side: Sequen
 
 
 def in_process(case: tuple[str, dict], updates: int, workers: int) -> np.ndarray:
-    """The wall time [s] of each update after the first, with the in-process serial executor (or a process
-    pool)."""
+    """The wall time [s] of each update after the first, in this process the way an executor node runs a
+    batch (:func:`~pi2_ros.core.executors.batch_executor`), or in a process pool."""
     import functools
 
     from pi2_ros.config import build_learner
-    from pi2_ros.core.executors import PoolExecutor, SerialExecutor
+    from pi2_ros.core.executors import PoolExecutor, batch_executor
     from pi2_ros.core.learner import Callback
     from pi2_ros.tasks import make_task
 
     config = case_config(case, updates)
     task = make_task(case[0], case[1])
     executor = (
-        SerialExecutor(task)
+        batch_executor(task)
         if workers == 1
         else PoolExecutor(functools.partial(make_task, case[0], case[1]), n_workers=workers)
     )

@@ -15,7 +15,14 @@ conventions (DMP constants, theta units, the cost of Table I).
 """
 
 from pi2_ros.core.dmp import DMP, DMPConfig, DMPTrajectory, min_jerk
-from pi2_ros.core.executors import PoolExecutor, SerialExecutor, VectorisedExecutor, submit
+from pi2_ros.core.executors import (
+    PoolExecutor,
+    SerialExecutor,
+    VectorisedExecutor,
+    batch_executor,
+    submit,
+    vectorises,
+)
 from pi2_ros.core.exploration import (
     CoupledExploration,
     Exploration,
@@ -74,6 +81,7 @@ __all__ = [
     "UpdateResult",
     "Updater",
     "VectorisedExecutor",
+    "batch_executor",
     "make_exploration",
     "make_schedule",
     "make_updater",
@@ -87,4 +95,5 @@ __all__ = [
     "run_rollout",
     "scores_joint_states",
     "submit",
+    "vectorises",
 ]

@@ -1,6 +1,7 @@
-"""In-process roll-out executors (serial, a process pool) and :func:`submit`, how the learner starts a batch.
+"""In-process roll-out executors (serial, vectorised, a process pool), :func:`batch_executor` (how an executor
+node runs a batch) and :func:`submit`, how the learner starts a batch.
 
-Both return results in request order.  Determinism: a roll-out's outcome depends only on its request
+All return results in request order.  Determinism: a roll-out's outcome depends only on its request
 (theta, eps, seed -- the learner draws the seed from its own generator) and on the task, never on which
 worker ran it, so results do not depend on the number of workers.
 """
@@ -16,7 +17,7 @@ import numpy as np
 
 from pi2_ros.core.task import RolloutRequest, RolloutResult, Task, run_rollout
 
-__all__ = ["PoolExecutor", "SerialExecutor", "VectorisedExecutor", "submit"]
+__all__ = ["PoolExecutor", "SerialExecutor", "VectorisedExecutor", "batch_executor", "submit", "vectorises"]
 
 
 def submit(executor: Any, requests: list[RolloutRequest]) -> Callable[[], list[RolloutResult]]:
@@ -54,10 +55,29 @@ class SerialExecutor(AbstractContextManager):
         self.close()
 
 
+def vectorises(task: Task) -> bool:
+    """Whether ``task`` can run a batch in one pass: it has ``simulate_batch`` and ``cost_batch`` and is
+    deterministic (it keeps :meth:`Task.reset`, the no-op: a task with randomness of its own is reset with
+    each request's seed before its roll-out, which one pass over the batch cannot do)."""
+    return (callable(getattr(task, "simulate_batch", None)) and callable(getattr(task, "cost_batch", None))
+            and getattr(type(task), "reset", Task.reset) is Task.reset)
+
+
+def batch_executor(task: Task, keep_trajectory: bool = False) -> SerialExecutor | VectorisedExecutor:
+    """How a batch of ``task`` is run in one process, by an executor node and by the benchmarks that
+    compare against one: in one pass (:class:`VectorisedExecutor`) when the task :func:`vectorises` and no
+    trajectory is asked for, else one roll-out after the other (:class:`SerialExecutor`). Both give the
+    same results."""
+    if vectorises(task) and not keep_trajectory:
+        return VectorisedExecutor(task)
+    return SerialExecutor(task, keep_trajectory)
+
+
 class VectorisedExecutor(AbstractContextManager):
     """Runs a whole batch in one call of the task's vectorised ``simulate_batch(parameters (K, N, D, B))``
     and ``cost_batch(states) -> [CostTerms]`` (a deterministic task: request seeds are not used). The
-    via-point arm's benchmarks use it: one numpy pass over K roll-outs instead of K passes.
+    via-point arm's benchmarks and executor nodes (:func:`batch_executor`) use it: one numpy pass over K
+    roll-outs instead of K passes, the same results bit for bit.
 
     If the batch raises, every roll-out of it is run alone (:func:`run_rollout`), so one bad roll-out fails
     alone, as with :class:`SerialExecutor`.
