@@ -61,10 +61,10 @@ class RolloutEndpoint:
     Args:
         node: the executor node.
         handle: request message -> result message, or None (answered later with :meth:`publish`).
-        handle_batch: optional, request messages -> their result messages (or None each), in order; used for
-            the requests of a batch instead of ``handle``.
         executor_id: this executor's id: requests addressed to another one are not its business.
         key: the run key requests must be signed with, and results are signed with.
+        handle_batch: optional, request messages -> their result messages (or None each), in order; used for
+            the checked requests of a batch instead of ``handle``.
 
     Attributes:
         busy: a request is being handled right now (for the executor's heartbeat).

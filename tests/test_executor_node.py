@@ -70,3 +70,67 @@ def test_a_batch_runs_in_one_pass_with_the_in_process_results_and_a_bad_request_
         assert key.verify(r, sent.requests[r.rollout].nonce)
     # run together: the five share one pass's wall time equally (one at a time, each would have its own)
     assert len({r.execution_time for r in results if r.rollout != 2}) == 1
+
+
+def test_every_request_of_a_batch_call_that_raises_gets_a_signed_refusal_and_the_endpoint_serves_on(
+        ros_context):
+    import rclpy
+
+    from pi2_msgs.msg import RolloutRequestBatch, RolloutResult, RolloutResultBatch
+    from pi2_ros.contract import RequestContext, request_batch
+    from pi2_ros.core.task import RolloutRequest
+    from pi2_ros.rollout_endpoint import RolloutEndpoint
+    from pi2_ros.signing import RunKey
+    from pi2_ros.tasks import make_task
+    from pi2_ros.topics import REQUEST_BATCHES, RESULT_BATCHES, WORK_QOS
+
+    key = RunKey.generate()
+    calls: list[list[int]] = []
+
+    def handle(m):
+        raise AssertionError("the requests of a batch go to handle_batch")
+
+    def handle_batch(ms):
+        calls.append([m.rollout for m in ms])
+        if len(calls) == 1:
+            raise RuntimeError("boom")
+        return [None]  # one answer for two requests
+
+    task = make_task("viapoint", {"n_dofs": 2})
+    ctx = RequestContext(task="viapoint", task_params={"n_dofs": 2}, dmp=task.dmp(), start=task.start,
+                         goal=task.goal, executor_id="ep", nonce="n0")
+    zeros = np.zeros((task.dmp_config.n_steps, 2, task.dmp_config.n_bases))
+    batch = request_batch([(RolloutRequest("r", 0, i, task.initial_theta(), zeros), ctx) for i in range(3)])
+    batch.requests[1].contract_version = 99  # refused by the endpoint's checks, never handled
+    key.sign(batch)
+
+    served = rclpy.create_node("pi2_test_endpoint", context=ros_context)
+    RolloutEndpoint(served, handle, "ep", key, handle_batch)
+    sender = rclpy.create_node("pi2_test_sender", context=ros_context)
+    answers: list[RolloutResultBatch] = []
+    sender.create_subscription(RolloutResultBatch, RESULT_BATCHES, answers.append, WORK_QOS)
+    pub = sender.create_publisher(RolloutRequestBatch, REQUEST_BATCHES, WORK_QOS)
+    spin = rclpy.executors.SingleThreadedExecutor(context=ros_context)
+    spin.add_node(served)
+    spin.add_node(sender)
+    try:
+        for n in (1, 2):
+            deadline = time.monotonic() + 30
+            while len(answers) < n:
+                assert time.monotonic() < deadline, f"no answer {n}"
+                if len(calls) < n:
+                    pub.publish(batch)
+                spin.spin_once(timeout_sec=0.05)
+    finally:
+        spin.shutdown()
+        served.destroy_node()
+        sender.destroy_node()
+    assert calls[:2] == [[0, 2], [0, 2]]
+    for answer, why in zip(answers, ["RuntimeError: boom", "handle_batch returned 1 results for 2 requests"],
+                           strict=True):
+        results = answer.results
+        assert [r.rollout for r in results] == [0, 1, 2]
+        assert all(r.status == RolloutResult.STATUS_REFUSED for r in results)
+        assert "contract version 99" in results[1].message, results[1].message
+        assert why in results[0].message and why in results[2].message, results[0].message
+        assert all(key.verify(r, "n0") for r in results)
