@@ -85,50 +85,54 @@ def test_every_request_of_a_batch_call_that_raises_gets_a_signed_refusal_and_the
     from pi2_ros.topics import REQUEST_BATCHES, RESULT_BATCHES, WORK_QOS
 
     key = RunKey.generate()
-    calls: list[list[int]] = []
+    calls: list[tuple[int, list[int]]] = []
 
     def handle(m):
         raise AssertionError("the requests of a batch go to handle_batch")
 
     def handle_batch(ms):
-        calls.append([m.rollout for m in ms])
-        if len(calls) == 1:
+        calls.append((ms[0].update, [m.rollout for m in ms]))
+        if ms[0].update == 0:
             raise RuntimeError("boom")
-        return [None]  # one answer for two requests
+        return [None]  # update 1: one answer for two requests
 
     task = make_task("viapoint", {"n_dofs": 2})
     ctx = RequestContext(task="viapoint", task_params={"n_dofs": 2}, dmp=task.dmp(), start=task.start,
                          goal=task.goal, executor_id="ep", nonce="n0")
     zeros = np.zeros((task.dmp_config.n_steps, 2, task.dmp_config.n_bases))
-    batch = request_batch([(RolloutRequest("r", 0, i, task.initial_theta(), zeros), ctx) for i in range(3)])
-    batch.requests[1].contract_version = 99  # refused by the endpoint's checks, never handled
-    key.sign(batch)
+
+    def batch(update: int) -> RolloutRequestBatch:
+        theta = task.initial_theta()
+        b = request_batch([(RolloutRequest("r", update, i, theta, zeros), ctx) for i in range(3)])
+        b.requests[1].contract_version = 99  # refused by the endpoint's checks, never handled
+        return key.sign(b)
 
     served = rclpy.create_node("pi2_test_endpoint", context=ros_context)
     RolloutEndpoint(served, handle, "ep", key, handle_batch)
     sender = rclpy.create_node("pi2_test_sender", context=ros_context)
-    answers: list[RolloutResultBatch] = []
-    sender.create_subscription(RolloutResultBatch, RESULT_BATCHES, answers.append, WORK_QOS)
+    answers: dict[int, RolloutResultBatch] = {}
+    sender.create_subscription(RolloutResultBatch, RESULT_BATCHES,
+                               lambda m: answers.setdefault(m.results[0].update, m), WORK_QOS)
     pub = sender.create_publisher(RolloutRequestBatch, REQUEST_BATCHES, WORK_QOS)
     spin = rclpy.executors.SingleThreadedExecutor(context=ros_context)
     spin.add_node(served)
     spin.add_node(sender)
     try:
-        for n in (1, 2):
+        for update in (0, 1):
             deadline = time.monotonic() + 30
-            while len(answers) < n:
-                assert time.monotonic() < deadline, f"no answer {n}"
-                if len(calls) < n:
-                    pub.publish(batch)
-                spin.spin_once(timeout_sec=0.05)
+            while update not in answers:  # sent again until answered: the first may precede matching
+                assert time.monotonic() < deadline, f"no answer to batch {update}"
+                pub.publish(batch(update))
+                end = time.monotonic() + 0.5
+                while update not in answers and time.monotonic() < end:
+                    spin.spin_once(timeout_sec=0.05)
     finally:
         spin.shutdown()
         served.destroy_node()
         sender.destroy_node()
-    assert calls[:2] == [[0, 2], [0, 2]]
-    for answer, why in zip(answers, ["RuntimeError: boom", "handle_batch returned 1 results for 2 requests"],
-                           strict=True):
-        results = answer.results
+    assert calls and all(rollouts == [0, 2] for _, rollouts in calls)  # the bad request never handled
+    for update, why in ((0, "RuntimeError: boom"), (1, "handle_batch returned 1 results for 2 requests")):
+        results = answers[update].results
         assert [r.rollout for r in results] == [0, 1, 2]
         assert all(r.status == RolloutResult.STATUS_REFUSED for r in results)
         assert "contract version 99" in results[1].message, results[1].message

@@ -39,7 +39,9 @@ def test_every_item_once_in_run_order_and_no_run_waits_more_than_one_turn_per_ot
 
 def test_an_executor_answers_the_runs_in_turn_not_first_come_first_served(tmp_path, ros_context):
     """Run "a" queues four batches, then run "b" one, while the executor is frozen: once it runs again,
-    b's batch is answered second (its turn), not fifth (behind a's backlog)."""
+    b's batch is answered second (its turn), not fifth (behind a's backlog). The batches are small (40 kB)
+    so that all five wait in the frozen executor's shared-memory and socket buffers; large ones would
+    overflow them and reach it only by retransmission, after it had served a's."""
     import signal
     import time
 
@@ -54,16 +56,16 @@ def test_an_executor_answers_the_runs_in_turn_not_first_come_first_served(tmp_pa
     from pi2_ros.tasks import make_task
     from pi2_ros.topics import REQUEST_BATCHES, RESULT_BATCHES, WORK_QOS
 
-    task = make_task("viapoint", {"n_dofs": 10})
+    task = make_task("viapoint", {"n_dofs": 2})
     cfg = task.dmp_config
-    ctx = RequestContext(task="viapoint", task_params={"n_dofs": 10}, dmp=task.dmp(), start=task.start,
+    ctx = RequestContext(task="viapoint", task_params={"n_dofs": 2}, dmp=task.dmp(), start=task.start,
                          goal=task.goal, executor_id="arm_fair")
     rng = np.random.default_rng(0)
     key = load_key()  # the test stands for the learners: it holds the run key
 
     def batch(run: str, update: int) -> RolloutRequestBatch:
         eps = rng.normal(size=(cfg.n_steps, cfg.n_dofs, cfg.n_bases))
-        requests = [RolloutRequest(run, update, i, task.initial_theta(), eps) for i in range(20)]
+        requests = [RolloutRequest(run, update, i, task.initial_theta(), eps) for i in range(5)]
         return key.sign(request_batch([(r, ctx) for r in requests]))
 
     node = rclpy.create_node("pi2_test_fair", context=ros_context)
