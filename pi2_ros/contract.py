@@ -33,6 +33,7 @@ __all__ = [
     "DmpDefinitions",
     "RequestContext",
     "accept_request",
+    "accept_requests",
     "batch_bounds",
     "batch_requests",
     "check_matches_task",
@@ -365,7 +366,7 @@ def _basis_form(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _request_msg(request: RolloutRequest, context: RequestContext, theta: array.array,
-                 dmp: msg.DmpDefinition) -> msg.RolloutRequest:
+                 dmp: msg.DmpDefinition, task_params: str | None = None) -> msg.RolloutRequest:
     eps = np.asarray(request.eps, dtype=float)
     if request.evaluation or not np.any(eps):
         starts, values = np.zeros(0, dtype=np.int64), np.zeros((0, *np.shape(request.theta)))
@@ -382,7 +383,7 @@ def _request_msg(request: RolloutRequest, context: RequestContext, theta: array.
         attempt=int(context.attempt),
         executor_id=context.executor_id,
         task=context.task,
-        task_params=json.dumps(context.task_params, sort_keys=True),
+        task_params=json.dumps(context.task_params, sort_keys=True) if task_params is None else task_params,
         has_seed=request.seed is not None,
         seed=int(request.seed) if request.seed is not None else 0,
         dmp=dmp,
@@ -414,8 +415,8 @@ def _with(m: msg.RolloutRequest, **fields: Any) -> msg.RolloutRequest:
     out = cls.__new__(cls)
     for slot in cls.__slots__:  # what copy.copy does for a slotted message, without its generic detour
         setattr(out, slot, getattr(m, slot))
-    for name, value in fields.items():
-        setattr(out, name, value)
+    for name, value in fields.items():  # into the slot: the property would copy an array.array
+        setattr(out, f"_{name}", value)
     return out
 
 
@@ -423,7 +424,8 @@ def _own_definition(a: RequestContext, b: RequestContext, b_msg: msg.DmpDefiniti
     """``a``'s DmpDefinition message where it differs from ``b``'s (whose message is ``b_msg``), else an empty
     one (the batch carries it)."""
     if a.dmp is b.dmp:
-        same = np.array_equal(a.start, b.start) and np.array_equal(a.goal, b.goal)
+        same = ((a.start is b.start or np.array_equal(a.start, b.start))
+                and (a.goal is b.goal or np.array_equal(a.goal, b.goal)))
         return msg.DmpDefinition() if same else dmp_to_msg(a.dmp, a.start, a.goal)
     own = dmp_to_msg(a.dmp, a.start, a.goal)
     return msg.DmpDefinition() if own == b_msg else own
@@ -441,12 +443,14 @@ def request_batch(items: Sequence[tuple[RolloutRequest, RequestContext]],
     first, first_context = items[0]
     theta = np.asarray(first.theta, dtype=float)
     dmp = _definition_msg(first_context, definitions)
+    params = json.dumps(first_context.task_params, sort_keys=True)
     packed = []
     for request, context in items:
         own_theta = request.theta is not first.theta and not np.array_equal(request.theta, theta)
         packed.append(_request_msg(
             request, context, _f64(request.theta) if own_theta else array.array("d"),
-            _own_definition(context, first_context, dmp)))
+            _own_definition(context, first_context, dmp),
+            params if context.task_params is first_context.task_params else None))
     return msg.RolloutRequestBatch(contract_version=CONTRACT_VERSION, theta=_f64(theta), dmp=dmp,
                                    requests=packed)
 
@@ -466,6 +470,19 @@ def batch_requests(batch: msg.RolloutRequestBatch) -> list[msg.RolloutRequest]:
     return out
 
 
+class _Shared:
+    """What the requests of one batch share, converted once: :func:`batch_requests` gives every request of a
+    batch the batch's theta and DMP definition (the same objects), and one update's requests have the same
+    task and task parameters. Keyed by the identity of objects the caller's requests hold for the whole call
+    (so an id is never reused within it), or by value (the strings)."""
+
+    def __init__(self) -> None:
+        self.dmp: dict[int, tuple[Any, tuple[DMP, np.ndarray, np.ndarray]]] = {}
+        self.theta: dict[int, tuple[Any, np.ndarray]] = {}
+        self.params: dict[str, dict[str, Any]] = {}
+        self.tasks: dict[tuple[str, str, int], Task] = {}
+
+
 def request_from_msg(m: msg.RolloutRequest,
                      definitions: DmpDefinitions | None = None) -> tuple[RolloutRequest, RequestContext]:
     """Validate a RolloutRequest message and turn it into core objects. ``definitions``: the receiver's
@@ -475,20 +492,38 @@ def request_from_msg(m: msg.RolloutRequest,
         ContractError: wrong contract version, sizes that do not match the DMP definition, non-finite
             parameters or noise, malformed noise segments, task parameters that are not a JSON object.
     """
+    return _request_from_msg(m, definitions, None)
+
+
+def _request_from_msg(m: msg.RolloutRequest, definitions: DmpDefinitions | None,
+                      shared: _Shared | None) -> tuple[RolloutRequest, RequestContext]:
     check_version(m)
     request_bounds(m)
     where = f"RolloutRequest (run {m.run_id!r}, update {m.update}, roll-out {m.rollout})"
-    try:
-        dmp, start, goal = dmp_from_msg(m.dmp) if definitions is None else definitions.from_msg(m.dmp)
-    except ContractError as exc:
-        raise ContractError(f"{where}: {exc}") from exc
+    dmp_seen = shared.dmp.get(id(m.dmp)) if shared is not None else None
+    if dmp_seen is not None and dmp_seen[0] is m.dmp:
+        dmp, start, goal = dmp_seen[1]
+    else:
+        try:
+            dmp, start, goal = dmp_from_msg(m.dmp) if definitions is None else definitions.from_msg(m.dmp)
+        except ContractError as exc:
+            raise ContractError(f"{where}: {exc}") from exc
+        if shared is not None:
+            shared.dmp[id(m.dmp)] = (m.dmp, (dmp, start, goal))
     n_dofs, n_bases, n_steps = dmp.config.n_dofs, dmp.config.n_bases, dmp.config.n_steps
-    theta = np.asarray(m.theta, dtype=float)
-    if theta.size != n_dofs * n_bases:
-        raise ContractError(
-            f"{where}: theta has {theta.size} values, expected n_dofs * n_bases = {n_dofs} * {n_bases}"
-        )
-    theta = _finite(f"{where}: theta", theta.reshape(n_dofs, n_bases))
+    theta_seen = shared.theta.get(id(m.theta)) if shared is not None else None
+    if theta_seen is not None and theta_seen[0] is m.theta and theta_seen[1].shape == (n_dofs, n_bases):
+        theta = theta_seen[1]
+    else:
+        theta = np.asarray(m.theta, dtype=float)
+        if theta.size != n_dofs * n_bases:
+            raise ContractError(
+                f"{where}: theta has {theta.size} values, expected n_dofs * n_bases = {n_dofs} * {n_bases}"
+            )
+        theta = _finite(f"{where}: theta", theta.reshape(n_dofs, n_bases))
+        if shared is not None:
+            theta.setflags(write=False)  # one array for every request of the batch
+            shared.theta[id(m.theta)] = (m.theta, theta)
     starts = np.asarray(m.noise_start_steps, dtype=np.int64)
     values = np.asarray(m.noise, dtype=float)
     basis = np.asarray(m.noise_basis, dtype=np.int64)
@@ -520,12 +555,11 @@ def request_from_msg(m: msg.RolloutRequest,
             eps = expand()
         except ValueError as exc:
             raise ContractError(f"{where}: noise_start_steps: {exc}") from exc
-    try:
-        params = json.loads(m.task_params) if m.task_params else {}
-    except (json.JSONDecodeError, RecursionError) as exc:
-        raise ContractError(f"{where}: task_params is not JSON: {exc}") from exc
-    if not isinstance(params, dict):
-        raise ContractError(f"{where}: task_params must be a JSON object, got {type(params).__name__}")
+    params = shared.params.get(m.task_params) if shared is not None else None
+    if params is None:
+        params = _task_params(where, m.task_params)
+        if shared is not None:
+            shared.params[m.task_params] = params
     request = RolloutRequest(
         run_id=m.run_id, update=int(m.update), index=int(m.rollout), theta=theta, eps=eps,
         seed=int(m.seed) if m.has_seed else None, evaluation=bool(m.evaluation),
@@ -535,6 +569,16 @@ def request_from_msg(m: msg.RolloutRequest,
         attempt=int(m.attempt), return_trajectory=bool(m.return_trajectory), nonce=m.nonce,
     )
     return request, context
+
+
+def _task_params(where: str, text: str) -> dict[str, Any]:
+    try:
+        params = json.loads(text) if text else {}
+    except (json.JSONDecodeError, RecursionError) as exc:
+        raise ContractError(f"{where}: task_params is not JSON: {exc}") from exc
+    if not isinstance(params, dict):
+        raise ContractError(f"{where}: task_params must be a JSON object, got {type(params).__name__}")
+    return params
 
 
 def check_matches_task(task: Task, context: RequestContext) -> None:
@@ -569,17 +613,46 @@ def accept_request(
     Raises:
         ContractError: anything wrong, with the reason an executor answers in its refused result.
     """
-    request, context = request_from_msg(m, definitions)
+    return _accept(m, tasks, task_for, definitions, None)
+
+
+def accept_requests(
+    ms: Sequence[msg.RolloutRequest], tasks: Sequence[str], task_for: Callable[[str, dict[str, Any]], Task],
+    definitions: DmpDefinitions | None = None,
+) -> list[tuple[RolloutRequest, RequestContext, Task] | Exception]:
+    """:func:`accept_request` for each of a batch's requests (as :func:`batch_requests` gives them), what
+    they share (the batch's theta and DMP definition, the task) converted and checked once: per request,
+    the accepted (request, context, task), or the exception that refuses it (a ContractError, or whatever
+    building its task raised, e.g. MemoryError), so that one bad request is refused alone."""
+    shared = _Shared()
+    out: list[tuple[RolloutRequest, RequestContext, Task] | Exception] = []
+    for m in ms:
+        try:
+            out.append(_accept(m, tasks, task_for, definitions, shared))
+        except Exception as exc:
+            out.append(exc)
+    return out
+
+
+def _accept(m: msg.RolloutRequest, tasks: Sequence[str], task_for: Callable[[str, dict[str, Any]], Task],
+            definitions: DmpDefinitions | None, shared: _Shared | None,
+            ) -> tuple[RolloutRequest, RequestContext, Task]:
+    request, context = _request_from_msg(m, definitions, shared)
     if context.task not in tasks:
         raise ContractError(f"unknown task {context.task!r}: this executor runs {list(tasks)}")
-    try:
-        task = task_for(context.task, context.task_params)
-    except ValueError as exc:
-        raise ContractError(str(exc)) from exc
-    if definitions is None:
-        check_matches_task(task, context)
-    else:
-        definitions.check_matches_task(task, context)
+    key = (context.task, m.task_params, id(context.dmp))
+    task = shared.tasks.get(key) if shared is not None else None
+    if task is None:
+        try:
+            task = task_for(context.task, context.task_params)
+        except ValueError as exc:
+            raise ContractError(str(exc)) from exc
+        if definitions is None:
+            check_matches_task(task, context)
+        else:
+            definitions.check_matches_task(task, context)
+        if shared is not None:  # the context's dmp is held by shared.dmp: its id stays its own
+            shared.tasks[key] = task
     return request, context, task
 
 

@@ -24,7 +24,7 @@ from pi2_ros.contract import (
     CONTRACT_VERSION,
     ContractError,
     DmpDefinitions,
-    accept_request,
+    accept_requests,
     refused_result,
     result_to_msg,
 )
@@ -98,19 +98,19 @@ class TaskExecutorNode(Node):
         """
         out: list[RolloutResult | None] = [None] * len(ms)
         groups: list[tuple[Any, bool, list[tuple[int, Any, int]]]] = []  # (task, trajectory, [(i, req, try)])
-        for i, m in enumerate(ms):
-            try:
-                request, context, task = accept_request(m, self.tasks, self._task_for, self._definitions)
-            except ContractError as exc:
+        for i, (m, accepted) in enumerate(zip(ms, accept_requests(ms, self.tasks, self._task_for,
+                                                                   self._definitions), strict=True)):
+            if isinstance(accepted, ContractError):
                 self.get_logger().warning(
-                    f"refused roll-out {m.update}/{m.rollout} of run {m.run_id!r}: {exc}")
-                out[i] = refused_result(m, self.executor_id, str(exc))
+                    f"refused roll-out {m.update}/{m.rollout} of run {m.run_id!r}: {accepted}")
+                out[i] = refused_result(m, self.executor_id, str(accepted))
                 continue
-            except Exception as exc:  # e.g. a task too large to build (MemoryError): this request's answer
+            if isinstance(accepted, Exception):  # e.g. a task too large to build (MemoryError)
                 self.get_logger().error(f"roll-out {m.update}/{m.rollout} of run {m.run_id!r}: "
-                                        f"{type(exc).__name__}: {exc}")
-                out[i] = refused_result(m, self.executor_id, f"{type(exc).__name__}: {exc}")
+                                        f"{type(accepted).__name__}: {accepted}")
+                out[i] = refused_result(m, self.executor_id, f"{type(accepted).__name__}: {accepted}")
                 continue
+            request, context, task = accepted
             keep = context.return_trajectory
             if not groups or groups[-1][0] is not task or groups[-1][1] != keep:
                 groups.append((task, keep, []))

@@ -193,3 +193,59 @@ def test_a_trajectory_travels_with_its_columns_and_a_wrong_size_is_refused():
         result_from_msg(m, n_steps)
     without = result_to_msg(RolloutResult("r", 0, 1, "ok", state_costs=np.ones(n_steps)), "ex")
     assert without.trajectory_dofs == 0 and len(without.trajectory) == 0
+
+
+def test_a_batch_is_accepted_as_its_requests_one_by_one_with_a_bad_one_refused_alone():
+    """accept_requests converts what a batch's requests share once; each answer is accept_request's."""
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    from pi2_msgs.msg import RolloutRequestBatch
+    from pi2_ros.contract import accept_requests, batch_requests, request_batch
+
+    task = make_task("viapoint", {"n_dofs": 3})
+    n, d, b = task.dmp_config.n_steps, 3, task.dmp_config.n_bases
+    rng = np.random.default_rng(0)
+    theta = task.initial_theta()
+    ctx = RequestContext(task="viapoint", task_params={"n_dofs": 3}, dmp=task.dmp(), start=task.start,
+                         goal=task.goal, executor_id="e", nonce="n")
+    items = [(RolloutRequest("run", 0, k, theta, rng.normal(size=(n, d, b))), ctx) for k in range(4)]
+    sent = deserialize_message(serialize_message(request_batch(items)), RolloutRequestBatch)
+    sent.requests[2].task = "dog"  # not served here: refused alone
+    sent.requests[3].noise[0] = np.inf  # its own noise: refused alone
+    ms = batch_requests(sent)
+    got = accept_requests(ms, ["viapoint"], TaskCache(), DmpDefinitions())
+    alone = []
+    for m in ms:
+        try:
+            alone.append(accept_request(m, ["viapoint"], TaskCache(), DmpDefinitions()))
+        except ContractError as exc:
+            alone.append(exc)
+    assert [type(g) for g in got] == [tuple, tuple, ContractError, ContractError]
+    for g, a in zip(got, alone, strict=True):
+        if isinstance(a, Exception):
+            assert str(g) == str(a)
+            continue
+        (request, context, t), (request_a, context_a, t_a) = g, a
+        assert np.array_equal(request.theta, request_a.theta) and np.array_equal(request.eps, request_a.eps)
+        assert context.task_params == context_a.task_params and type(t) is type(t_a)
+    assert "unknown task 'dog'" in str(got[2]) and "noise holds a non-finite value" in str(got[3])
+    assert got[0][0].theta is got[1][0].theta  # the batch's theta converted once, shared read-only
+    with pytest.raises(ValueError, match="read-only"):
+        got[0][0].theta[0, 0] = 1.0
+
+
+def test_a_bad_theta_the_batch_shares_refuses_every_request_that_takes_it():
+    from pi2_msgs.msg import RolloutRequestBatch
+    from pi2_ros.contract import accept_requests, batch_requests, request_batch
+
+    task = make_task("viapoint", {"n_dofs": 2})
+    n, b = task.dmp_config.n_steps, task.dmp_config.n_bases
+    ctx = RequestContext(task="viapoint", task_params={"n_dofs": 2}, dmp=task.dmp(), start=task.start,
+                         goal=task.goal)
+    items = [(RolloutRequest("run", 0, k, task.initial_theta(), np.zeros((n, 2, b))), ctx) for k in range(3)]
+    batch = request_batch(items)
+    batch.theta[5] = np.nan
+    got = accept_requests(batch_requests(RolloutRequestBatch(**{
+        k: getattr(batch, k) for k in ("contract_version", "theta", "dmp", "requests")})),
+        ["viapoint"], TaskCache())
+    assert all(isinstance(g, ContractError) and "theta holds a non-finite value" in str(g) for g in got)
