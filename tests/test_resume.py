@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -16,9 +17,12 @@ from test_recover import KILLED
 from pi2_ros.config import RunConfig, build_learner
 from pi2_ros.contract import RequestContext, request_to_msg, result_to_msg
 from pi2_ros.core.executors import SerialExecutor
+from pi2_ros.processes import NodeProcess
 from pi2_ros.recording.resume import ResumeExecutor, ResumeMismatch, default_bag
 from pi2_ros.recording.run import load_run
 from pi2_ros.tasks import make_task
+
+NODES = Path(__file__).parent / "nodes"
 
 
 class Capture:
@@ -79,15 +83,24 @@ def _learner(tmp_path: Path, name: str, **params: object):
 def test_resumed_run_over_ros_equals_the_uninterrupted_run(after_sigkill, procs, tmp_path, capsys):
     from pi2_ros.cli import main
 
-    procs.append(start_executor(tmp_path, "ex0"))
+    ex0 = start_executor(tmp_path, "ex0")
+    procs.append(ex0)
     full = _learner(tmp_path, "full", bag=tmp_path / "full")
     procs.append(full)
     assert full.wait(60) == 0, full.output()
+    ex0.stop()
+    # served alone by an executor that takes 0.2 s a roll-out (about 1.2 s an update, the same results), the
+    # killed run is still running when the kill lands however late the test reads "update 3/"
+    slow = NodeProcess("slow", [sys.executable, str(NODES / "slow_executor.py"), "slow", "0.2"],
+                       log_path=tmp_path / "slow.log")
+    procs.append(slow)
     killed = _learner(tmp_path, "killed", bag=tmp_path / "killed")
     procs.append(killed)
     assert killed.wait_for_output("update 3/", 60), killed.output()
     killed.kill()
+    slow.stop()
     assert main(["bag", "recover", str(tmp_path / "killed")]) == 0
+    procs.append(start_executor(tmp_path, "ex1"))
     resumed = _learner(tmp_path, "resumed", bag=tmp_path / "resumed", resume_from=tmp_path / "killed")
     procs.append(resumed)
     assert resumed.wait(60) == 0, resumed.output()
