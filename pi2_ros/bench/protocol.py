@@ -103,14 +103,43 @@ def _rates(center: float, n: int = 6) -> list[float]:
     return [float(f"{center * 3.0 ** (i - 2):.2g}") for i in range(n)]
 
 
+def _by_dofs(n_dofs: int, at_2: float, at_10: float, at_50: float) -> float:
+    """A grid's centre for ``n_dofs``, log-interpolated between its values at 2, 10 and 50 DOF."""
+    return float(np.exp(np.interp(np.log(n_dofs), np.log([2, 10, 50]), np.log([at_2, at_10, at_50]))))
+
+
+# Where each grid is centred, per DOF count: set from the tuning seeds (never the reported ones) so that
+# every choice lies inside its grid. Centred alike for every DOF count, the best setting lies at an end for
+# CMA-ES's sigma0 at 2 and 50 DOF, eNAC's rate at 10 and 50, PI^BB's sigma0 at 2 and PI2's level at 50; the
+# grid's size, the budget, is the same either way.
+
+
 def _viapoint_rate_center(algo: str, n_dofs: int) -> float:
-    # Where each rate grid is centred: REINFORCE / GPOMDP steps scale like 1 / (cost curvature), which falls
-    # with d (log-interpolated over 0.3 / 0.1 / 0.03 at 2 / 10 / 50 DOF); eNAC steps along sigma^2 x the
-    # gradient, dimensionless.
+    # REINFORCE / GPOMDP steps scale like 1 / (cost curvature), which falls with d; eNAC steps along
+    # sigma^2 x the gradient, dimensionless
     if algo == "enac":
-        return 0.03
-    ds, centres = np.log([2, 10, 50]), np.log([0.3, 0.1, 0.03])
-    return float(np.exp(np.interp(np.log(n_dofs), ds, centres)))
+        return _by_dofs(n_dofs, 0.03, 0.03 / 9, 0.03 / 27)
+    return _by_dofs(n_dofs, 0.3, 0.1, 0.03)
+
+
+def _cma_sigma0s(n_dofs: int) -> list[float]:
+    """CMA-ES's six sigma0 levels, a factor 3 apart: 0.27-66 x the task's scale at 2 DOF, 0.03-7.3 at 10,
+    0.0033-0.81 at 50."""
+    first = round(float(np.interp(np.log(n_dofs), np.log([2, 10, 50]), [2, 0, -2])))
+    return [float(f"{0.03 * 3.0 ** k:.2g}") for k in range(first, first + 6)]
+
+
+def _pi2_levels(n_dofs: int) -> tuple[float, ...]:
+    """PI2's three noise levels: 0.5 / 0.7 / 1.0 x the task's scale; one step down at 50 DOF."""
+    levels = (0.35, 0.5, 0.7, 1.0)
+    first = round(float(np.interp(np.log(n_dofs), np.log([2, 10, 50]), [1, 1, 0])))
+    return levels[first:first + 3]
+
+
+def _adapting_levels(algo: str, n_dofs: int) -> tuple[float, ...]:
+    """sigma0 levels of PI^BB and PI2-CMA: 0.25 / 1 / 4 x the task's scale; PI^BB's 1 / 4 / 16 at 2 DOF."""
+    centre = _by_dofs(n_dofs, 4.0, 1.0, 1.0) if algo == "pibb" else 1.0
+    return tuple(float(f"{centre * f:.2g}") for f in (0.25, 1.0, 4.0))
 
 
 def grid(task: str, algo: str, n_dofs: int) -> list[dict[str, Any]]:
@@ -129,18 +158,16 @@ def grid(task: str, algo: str, n_dofs: int) -> list[dict[str, Any]]:
 def _viapoint_grid(algo: str, n_dofs: int) -> list[dict[str, Any]]:
     if algo == "pi2":
         return [_setting(noise, f, shape=shape, reuse=5) for noise in ("most_active", "gaussian_episodic")
-                for f in (0.5, 0.7, 1.0) for shape in SHAPES]
+                for f in _pi2_levels(n_dofs) for shape in SHAPES]
     if algo in GRADIENT:
         return [_setting("gaussian_episodic", 1.0, shape=shape, floor=0.1, params={"learning_rate": lr})
                 for shape in SHAPES for lr in _rates(_viapoint_rate_center(algo, n_dofs))]
     if algo in ("cmaes", "cmaes_sep"):
-        # sigma0 from 0.03 to 7.3 x the task's scale, a factor 3 apart
-        return [_setting(None, float(f"{0.03 * 3**i:.2g}"), shape=shape)
-                for i in range(6) for shape in SHAPES]
+        return [_setting(None, f, shape=shape) for f in _cma_sigma0s(n_dofs) for shape in SHAPES]
     if algo in ("pibb", "pi2_cma"):
         reuse = 5 if algo == "pi2_cma" else 0
         return [_setting(None, f, reuse=reuse, shape=shape, params={"cov_rate": 0.01, "decay": d})
-                for f in (0.25, 1.0, 4.0) for d in (0.97, 1.0) for shape in SHAPES]
+                for f in _adapting_levels(algo, n_dofs) for d in (0.97, 1.0) for shape in SHAPES]
     raise ValueError(f"no via-point tuning grid for updater {algo!r}")
 
 
