@@ -18,6 +18,15 @@ ENTRY = {
 }
 
 
+#: the test nodes (scripts run as processes of their own)
+NODES = Path(__file__).parent / "nodes"
+
+
+def start_test_node(tmp_path: Path, name: str, script: str, *args: str) -> NodeProcess:
+    """Start the test node ``NODES / script`` with ``args``, its output in ``tmp_path / <name>.log``."""
+    return NodeProcess(name, [sys.executable, str(NODES / script), *args], log_path=tmp_path / f"{name}.log")
+
+
 def node_argv(entry: str, ros_args: list[str]) -> list[str]:
     module, func = ENTRY[entry].split(":")
     code = f"import sys; from {module} import {func}; sys.exit({func}())"

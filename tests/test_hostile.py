@@ -16,14 +16,13 @@ import signal
 import sys
 import time
 from collections.abc import Callable
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
 from rosnodes import Watcher, wait_learner  # noqa: E402
-from rosprocs import node_argv, start_executor, start_learner  # noqa: E402
+from rosprocs import node_argv, start_executor, start_learner, start_test_node  # noqa: E402
 from test_training_ros import RUN as BASE_RUN  # noqa: E402
 from test_training_ros import in_process_curve  # noqa: E402
 
@@ -47,7 +46,6 @@ from pi2_ros.topics import (  # noqa: E402
 
 RUN = {**BASE_RUN, "run_id": "hostile"}
 REAL = "arm_real"
-NODES = Path(__file__).parent / "nodes"
 
 
 @functools.cache
@@ -212,8 +210,7 @@ def test_a_batch_longer_than_the_heartbeat_timeout_does_not_get_its_executor_dec
     learner = start_learner(tmp_path, **params, min_executors=1)
     procs.append(learner)
     watcher.spin_until(lambda: watcher.matched(UPDATES), 60, "the learner", procs)
-    slow = NodeProcess("slow", [sys.executable, str(NODES / "slow_executor.py"), "slow", "0.4"],
-                       log_path=tmp_path / "slow.log")
+    slow = start_test_node(tmp_path, "slow", "slow_executor.py", "slow", "0.4")
     procs.append(slow)
     assert wait_learner(watcher, learner, procs) == 0, learner.output()
     out = learner.output()

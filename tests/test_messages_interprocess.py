@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import importlib
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,13 +11,12 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from rosprocs import start_test_node  # noqa: E402
 
 from pi2_msgs import msg  # noqa: E402
-from pi2_ros.processes import NodeProcess  # noqa: E402
 
 TYPES = ["DmpDefinition", "RolloutRequest", "RolloutResult", "ExecutorStatus", "PolicyUpdate", "RunInfo"]
 QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
-ECHO = Path(__file__).parent / "nodes" / "echo.py"
 
 _INT_RANGES = {
     "octet": (0, 255), "uint8": (0, 255), "int8": (-128, 127), "uint16": (0, 65535),
@@ -72,7 +69,7 @@ def _assert_same(sent, got, path: str) -> None:
 
 @pytest.fixture
 def echo_process(tmp_path):
-    proc = NodeProcess("echo", [sys.executable, str(ECHO)], log_path=tmp_path / "echo.log")
+    proc = start_test_node(tmp_path, "echo", "echo.py")
     try:
         assert proc.wait_for_output("echo ready", 30), proc.output()
         yield proc

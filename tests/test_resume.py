@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -11,18 +10,15 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from rosprocs import start_executor, start_learner
+from rosprocs import start_executor, start_learner, start_test_node
 from test_recover import KILLED
 
 from pi2_ros.config import RunConfig, build_learner
 from pi2_ros.contract import RequestContext, request_to_msg, result_to_msg
 from pi2_ros.core.executors import SerialExecutor
-from pi2_ros.processes import NodeProcess
 from pi2_ros.recording.resume import ResumeExecutor, ResumeMismatch, default_bag
 from pi2_ros.recording.run import load_run
 from pi2_ros.tasks import make_task
-
-NODES = Path(__file__).parent / "nodes"
 
 
 class Capture:
@@ -91,8 +87,7 @@ def test_resumed_run_over_ros_equals_the_uninterrupted_run(after_sigkill, procs,
     ex0.stop()
     # served alone by an executor that takes 0.2 s a roll-out (about 1.2 s an update, the same results), the
     # killed run is still running when the kill lands however late the test reads "update 3/"
-    slow = NodeProcess("slow", [sys.executable, str(NODES / "slow_executor.py"), "slow", "0.2"],
-                       log_path=tmp_path / "slow.log")
+    slow = start_test_node(tmp_path, "slow", "slow_executor.py", "slow", "0.2")
     procs.append(slow)
     killed = _learner(tmp_path, "killed", bag=tmp_path / "killed")
     procs.append(killed)

@@ -3,15 +3,13 @@
 from __future__ import annotations
 
 import signal
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
 from rosnodes import wait_learner  # noqa: E402
-from rosprocs import start_executor, start_learner  # noqa: E402
+from rosprocs import start_executor, start_learner, start_test_node  # noqa: E402
 
 from pi2_msgs import msg  # noqa: E402
 from pi2_msgs.msg import (  # noqa: E402
@@ -24,7 +22,6 @@ from pi2_ros.contract import CONTRACT_VERSION, RequestContext, request_to_msg  #
 from pi2_ros.core.executors import SerialExecutor  # noqa: E402
 from pi2_ros.core.task import RolloutRequest as CoreRequest  # noqa: E402
 from pi2_ros.learner_node import default_parameters, run_config_from_parameters  # noqa: E402
-from pi2_ros.processes import NodeProcess  # noqa: E402
 from pi2_ros.signing import load_key  # noqa: E402
 from pi2_ros.tasks import make_task  # noqa: E402
 from pi2_ros.topics import (  # noqa: E402
@@ -34,7 +31,6 @@ from pi2_ros.topics import (  # noqa: E402
     WORK_QOS,
 )
 
-NODES = Path(__file__).parent / "nodes"
 RUN = {"task": "viapoint", "task_params": '{"n_dofs": 2}', "seed": 3, "n_updates": 8, "run_id": "t",
        "sigma": [20.0], "heartbeat_timeout": 1.0, "executor_wait": 30.0}
 
@@ -115,8 +111,7 @@ def test_nan_costs_are_refused_and_reissued(tmp_path, watcher, procs):
     learner = start_learner(tmp_path, **params, min_executors=2)
     procs.append(learner)
     watcher.spin_until(lambda: watcher.matched(UPDATES), 30, "the learner's update publisher", procs)
-    bad = NodeProcess("nan_executor", [sys.executable, str(NODES / "nan_executor.py")],
-                      log_path=tmp_path / "nan.log")
+    bad = start_test_node(tmp_path, "nan_executor", "nan_executor.py")
     procs += [bad, start_executor(tmp_path, "arm_good")]
     assert wait_learner(watcher, learner, procs) == 0, learner.output()
     assert "answered" in bad.output(), "the NaN executor never got work: the test proves nothing"
