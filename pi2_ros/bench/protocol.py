@@ -99,7 +99,8 @@ SHAPES = ("uniform", "parameters")
 
 
 def _rates(center: float, n: int = 6) -> list[float]:
-    """n learning rates a factor of 3 apart, the 3rd from the bottom at ``center`` (2 significant digits)."""
+    """n values (learning rates, levels) a factor of 3 apart, the 3rd from the bottom at ``center`` (2
+    significant digits)."""
     return [float(f"{center * 3.0 ** (i - 2):.2g}") for i in range(n)]
 
 
@@ -125,8 +126,7 @@ def _viapoint_rate_center(algo: str, n_dofs: int) -> float:
 def _cma_sigma0s(n_dofs: int) -> list[float]:
     """CMA-ES's six sigma0 levels, a factor 3 apart: 0.27-66 x the task's scale at 2 DOF, 0.03-7.3 at 10,
     0.0033-0.81 at 50."""
-    first = round(float(np.interp(np.log(n_dofs), np.log([2, 10, 50]), [2, 0, -2])))
-    return [float(f"{0.03 * 3.0 ** k:.2g}") for k in range(first, first + 6)]
+    return _rates(_by_dofs(n_dofs, 0.03 * 3**4, 0.03 * 3**2, 0.03))
 
 
 def _pi2_levels(n_dofs: int) -> tuple[float, ...]:
