@@ -12,6 +12,7 @@ from pi2_ros.core.updaters.gradient import (
     eligibility,
     enac_regression,
     gpomdp_gradient,
+    known_control_gradient,
     noise_draws,
     reinforce_gradient,
 )
@@ -196,6 +197,117 @@ def test_enac_collects_until_its_regression_is_determined_then_steps():
     w, _ = enac_regression(psi, _toy_step_costs(theta, eps).sum(axis=1))
     np.testing.assert_allclose(second.theta, theta - 0.5 * w.reshape(_D, _B), rtol=1e-10)
     assert enac.state_dict()["costs"] == []
+
+
+# --- REINFORCE-KC: the known control cost as a control variate, and its implicit step --------------------
+
+
+def _kc_parts(theta: np.ndarray, eps: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    # the toy's task costs T_k (everything but 0.5 u^T u), L_k = sum_t theta^T eps_t, and N theta (R = 1)
+    u = theta[None, None] + eps
+    task = (_toy_step_costs(theta, eps) - 0.5 * np.einsum("kndb,kndb->kn", u, u)).sum(axis=1)
+    return task, np.einsum("db,kndb->k", theta, eps), _N * theta
+
+
+@pytest.mark.parametrize("per_step", [False, True])
+def test_known_control_estimate_matches_finite_differences(per_step):
+    rng = np.random.default_rng(12)
+    theta, sigma = rng.standard_normal((_D, _B)), np.array([0.3, 0.6])
+    eps = GaussianExploration(_N, _D, _B, sigma, per_step=per_step).sample(rng, 20_000, 0)
+    g, c = known_control_gradient(noise_draws(eps), sigma, *_kc_parts(theta, eps))
+    true = _finite_difference(theta)
+    assert 0.0 <= c <= 1.0
+    np.testing.assert_allclose(g, true, atol=0.05 * np.abs(true).max())
+
+
+def _optimum_of_toy() -> np.ndarray:
+    # the noiseless toy cost is quadratic in theta: solve grad = 0 from finite differences
+    n = _D * _B
+    g0 = _finite_difference(np.zeros((_D, _B))).ravel()
+    h = np.stack([_finite_difference(np.eye(n)[i].reshape(_D, _B)).ravel() - g0 for i in range(n)], axis=1)
+    return np.linalg.solve(h, -g0).reshape(_D, _B)
+
+
+def test_known_control_variate_cuts_the_error_where_the_control_cost_dominates_and_fades_at_the_optimum():
+    # Batches of 10, as the benchmark's. Where the task's gradient is zero and theta is large (the task's
+    # target reached with big parameters), the control cost's linear part is most of each roll-out's cost
+    # variation: c goes to 1 and the estimate's error falls well below REINFORCE's. At the optimum the task's
+    # and the control cost's gradients cancel: c is 0 in most batches and the error is not above REINFORCE's.
+    rng = np.random.default_rng(13)
+    sigma = np.array([0.3, 0.3])
+    opt = _optimum_of_toy()
+    # theta with y_T on target: shift the optimum along a direction of the bases' null space, scaled up
+    null = np.zeros((_D, _B))
+    for d in range(_D):
+        basis = _G[:, d].sum(axis=0)
+        v = np.array([basis[1], -basis[0], 0.0])
+        null[d] = 20.0 * v / np.linalg.norm(v)
+    for theta, expect_c in ((opt + null, "high"), (opt, "low")):
+        true = _finite_difference(theta)
+        err_kc, err_rf, cs = [], [], []
+        for _ in range(400):
+            eps = GaussianExploration(_N, _D, _B, sigma, per_step=False).sample(rng, 10, 0)
+            task, lin, exact = _kc_parts(theta, eps)
+            g, c = known_control_gradient(noise_draws(eps), sigma, task, lin, exact)
+            u = theta[None, None] + eps
+            full = task + 0.5 * np.einsum("kndb,kndb->k", u, u)
+            err_kc.append(np.sum((g - true) ** 2))
+            err_rf.append(np.sum((reinforce_gradient(noise_draws(eps), sigma, full) - true) ** 2))
+            cs.append(c)
+        if expect_c == "high":
+            assert np.mean(cs) > 0.8 and np.mean(err_kc) < 0.2 * np.mean(err_rf)
+        else:
+            assert np.median(cs) < 0.3 and np.mean(err_kc) < 1.1 * np.mean(err_rf)
+
+
+def test_reinforce_kc_takes_the_implicit_step_on_the_known_control_cost():
+    rng = np.random.default_rng(14)
+    theta, sigma, lr = rng.standard_normal((_D, _B)), np.array([0.3, 0.6]), 0.7
+    eps = GaussianExploration(_N, _D, _B, sigma, per_step=False).sample(rng, 10, 0)
+    res = make_updater("reinforce_kc", learning_rate=lr, trust=None).update(_toy_batch(theta, eps, sigma))
+    g, c = known_control_gradient(noise_draws(eps), sigma, *_kc_parts(theta, eps))
+    assert res.info["control_variate"] == c
+    delta = res.theta - theta
+    # delta minimises g_T . delta + |delta|^2 / (2 lr) + 0.5 N |theta + delta|^2 (R = 1): its gradient is 0
+    g_task = g - _N * theta
+    np.testing.assert_allclose(g_task + delta / lr + _N * (theta + delta), 0.0, atol=1e-9)
+    np.testing.assert_allclose(res.theta, theta - lr * g / (1 + lr * _N), rtol=1e-12)
+
+
+@pytest.mark.parametrize("algo", ["reinforce", "reinforce_kc"])
+def test_the_trust_region_bounds_each_dofs_step_by_its_noise_and_keeps_the_direction(algo):
+    rng = np.random.default_rng(16)
+    theta, sigma = 3.0 * rng.standard_normal((_D, _B)), np.array([0.03, 0.6])
+    eps = GaussianExploration(_N, _D, _B, sigma, per_step=False).sample(rng, 10, 0)
+    free = make_updater(algo, learning_rate=0.5, trust=None).update(_toy_batch(theta, eps, sigma))
+    bounded = make_updater(algo, learning_rate=0.5, trust=2.0).update(_toy_batch(theta, eps, sigma))
+    step, free_step = bounded.theta - theta, free.theta - theta
+    rms = np.sqrt(np.mean(step**2, axis=1))
+    assert np.all(rms <= 2.0 * sigma * (1 + 1e-12))
+    assert rms[0] == pytest.approx(2.0 * sigma[0])  # DOF 0's free step is far beyond 2 x 0.03: shortened
+    for d in range(_D):  # same direction, each DOF scaled on its own
+        cos = step[d] @ free_step[d] / (np.linalg.norm(step[d]) * np.linalg.norm(free_step[d]))
+        assert cos == pytest.approx(1.0)
+    assert 0.0 < bounded.info["trust_scale"] < 1.0
+    with pytest.raises(ValueError, match="trust"):
+        make_updater(algo, trust=0.0)
+
+
+def test_reinforce_kc_exact_parts_follow_a_dof_coupling():
+    # DOF 1 explores as -1 x DOF 0: its eligibility is -eps_0 / sigma^2, so the exact part of DOF 1 is what
+    # REINFORCE's estimate of the control cost's linear part converges to, -(N R_0 theta_0 - N R_1 theta_1).
+    rng = np.random.default_rng(15)
+    theta = rng.standard_normal((2, _B))
+    up = make_updater("reinforce_kc")
+    up.couple(np.array([0, 0]), np.array([1.0, -1.0]))
+    nr = np.array([[2.0], [3.0]]) * np.ones((2, _B))
+    exact, curvature = up._exact_parts(theta, nr)
+    eps0 = 0.5 * rng.standard_normal((200_000, 1, 1, _B))
+    eps = np.concatenate([eps0, -eps0], axis=2)
+    lin = np.einsum("db,kndb->k", nr / 1 * theta, eps)
+    estimate = reinforce_gradient(noise_draws(eps), np.array([0.5, 0.5]), lin)
+    np.testing.assert_allclose(exact, estimate, atol=0.05 * np.abs(exact).max())
+    np.testing.assert_allclose(curvature, 5.0)
 
 
 @pytest.mark.parametrize("bad", [0.0, -1.0, float("nan")])

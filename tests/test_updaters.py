@@ -14,9 +14,9 @@ from pi2_ros.core.learner import Learner, LearnerConfig, LearnerState
 from pi2_ros.core.updaters import UPDATERS, make_updater
 from pi2_sim.viapoint import ViaPointTask
 
-ALL = ["pi2", "reinforce", "gpomdp", "enac", "pi2_cma", "pibb", "cmaes", "cmaes_sep"]
+ALL = ["pi2", "reinforce", "gpomdp", "reinforce_kc", "enac", "pi2_cma", "pibb", "cmaes", "cmaes_sep"]
 OWN_EXPLORATION = ("pi2_cma", "pibb", "cmaes", "cmaes_sep")
-GRADIENT = ("reinforce", "gpomdp", "enac")
+GRADIENT = ("reinforce", "gpomdp", "reinforce_kc", "enac")
 
 
 def _kind(algo: str) -> str:
@@ -25,7 +25,7 @@ def _kind(algo: str) -> str:
 
 
 #: learning rates that learn on the small arms of these tests (eNAC steps along sigma^2 x the gradient)
-TEST_RATES = {"reinforce": 0.3, "gpomdp": 0.3, "enac": 1e-3}
+TEST_RATES = {"reinforce": 0.3, "gpomdp": 0.3, "reinforce_kc": 0.3, "enac": 1e-3}
 
 
 def recommended_sigma(n_dofs: int) -> float:

@@ -12,7 +12,7 @@ from typing import Any
 
 from pi2_ros.core.updaters.base import RolloutBatch, Updater, UpdateResult, episodic_costs, immediate_costs
 from pi2_ros.core.updaters.cmaes import CMAES, SeparableCMAES
-from pi2_ros.core.updaters.gradient import ENAC, GPOMDP, REINFORCE
+from pi2_ros.core.updaters.gradient import ENAC, GPOMDP, REINFORCE, REINFORCEKC
 from pi2_ros.core.updaters.pi2 import PI2
 from pi2_ros.core.updaters.pi2_cma import PI2CMA, PIBB
 
@@ -24,6 +24,7 @@ __all__ = [
     "PI2CMA",
     "PIBB",
     "REINFORCE",
+    "REINFORCEKC",
     "UPDATERS",
     "RolloutBatch",
     "SeparableCMAES",
@@ -37,7 +38,8 @@ __all__ = [
 
 #: Every updater by name (its class's ``name``).
 UPDATERS: dict[str, type[Updater]] = {
-    cls.name: cls for cls in (PI2, REINFORCE, GPOMDP, ENAC, PI2CMA, PIBB, CMAES, SeparableCMAES)
+    cls.name: cls
+    for cls in (PI2, REINFORCE, REINFORCEKC, GPOMDP, ENAC, PI2CMA, PIBB, CMAES, SeparableCMAES)
 }
 
 

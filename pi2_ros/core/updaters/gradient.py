@@ -36,8 +36,23 @@ eligibilities; Psi_{k,t} = the sum of those drawn at or before sample t):
   and collects on-policy roll-outs over updates until it has ``rollouts_per_unknown`` x (P + 1) of them,
   then steps (P: free parameters, 21 / 101 / 501 for the 2 / 10 / 50-DOF arm).
 
-Update (all three): theta <- theta - learning_rate * estimate (costs are minimised).  These estimators assume
-on-policy roll-outs: reused roll-outs (``batch.reused``) are ignored (``accepts_reuse = False``).
+* REINFORCE-KC ("known control"): the control cost 0.5 (theta + eps_t)^T R (theta + eps_t) is the learner's
+  own (a task reports q_t and phi_N only: docs/core.md), so the part of J_k it contributes is known roll-out
+  by roll-out.  Its linear part L_k = sum_t theta^T R eps_{k,t} has the exact likelihood-ratio expectation
+  E[psi L] = N R theta, and its even part has expectation 0 against psi.  The estimate is
+  REINFORCE(T + (1 - c) L) + c N R theta (T_k = phi_N + sum_t q_t), unbiased for any fixed c; c is the
+  least-squares coefficient of T + L on L over the batch, clipped to [0, 1] (:func:`known_control_gradient`).
+  Far from the optimum the task and control gradients are unrelated and c is near 1: the control term's
+  share of the estimate's variance goes; near the optimum they cancel (T's gradient is -N R theta), c is 0
+  in most batches, and the estimate is REINFORCE's, whose variance then is small.  Its step is the implicit
+  (proximal) step on the known quadratic: the new theta minimises g_T^T (theta' - theta) +
+  |theta' - theta|^2 / (2 lr) + 0.5 N theta'^T R theta' (g_T = estimate - N R theta, the task's part), which
+  is delta theta = -lr estimate / (1 + lr N R) per parameter: stable in the control directions at any
+  learning rate.
+
+Update of REINFORCE, GPOMDP and eNAC: theta <- theta - learning_rate * estimate (costs are minimised).  All
+four estimators assume on-policy roll-outs: reused roll-outs (``batch.reused``) are ignored
+(``accepts_reuse = False``).
 """
 
 from __future__ import annotations
@@ -47,6 +62,7 @@ from typing import Any
 
 import numpy as np
 
+from pi2_ros.core.pi2 import _r_diagonal, validate_costs
 from pi2_ros.core.updaters.base import RolloutBatch, Updater, UpdateResult, episodic_costs, immediate_costs
 
 __all__ = [
@@ -58,6 +74,7 @@ __all__ = [
     "eligibility",
     "enac_regression",
     "gpomdp_gradient",
+    "known_control_gradient",
     "noise_draws",
     "reinforce_gradient",
 ]
@@ -154,6 +171,32 @@ def gpomdp_gradient(draws: np.ndarray, sigma: np.ndarray, step_costs: np.ndarray
     return (psi_t * (r - b[None])).mean(axis=0).sum(axis=0)
 
 
+def known_control_gradient(
+    draws: np.ndarray, sigma: np.ndarray, task_costs: np.ndarray, control_linear: np.ndarray,
+    control_gradient: np.ndarray,
+) -> tuple[np.ndarray, float]:
+    """REINFORCE's estimate of dE[J]/dtheta with the known control cost as a control variate.
+
+    Args:
+        draws: (K, N, D, B) from :func:`noise_draws`; sigma: (D,) noise std;
+        task_costs: (K,) T_k = phi_N + sum_t q_t, the part of J_k the task reports;
+        control_linear: (K,) L_k = sum_t theta^T R eps_{k,t}, the part of roll-out k's control cost linear in
+            its noise; control_gradient: (D, B) E[psi L] (N R theta without a DOF coupling).
+
+    Returns:
+        (D, B) estimate REINFORCE(T + (1 - c) L) + c control_gradient, and c in [0, 1]: the least-squares
+        coefficient of T + L on L over the batch (module docstring).
+    """
+    t = np.asarray(task_costs, dtype=float)
+    lin = np.asarray(control_linear, dtype=float)
+    y = t + lin
+    lc = lin - lin.mean()
+    ss = float(lc @ lc)
+    c = float(np.clip(lc @ (y - y.mean()) / ss, 0.0, 1.0)) if ss > 0 else 0.0
+    grad = reinforce_gradient(draws, sigma, t + (1.0 - c) * lin) + c * np.asarray(control_gradient)
+    return grad, c
+
+
 def enac_regression(psi: np.ndarray, costs: np.ndarray) -> tuple[np.ndarray, float]:
     """eNAC's least squares J_k = psi_k^T w + v (Peters & Schaal 2008, Table 2).
 
@@ -183,15 +226,21 @@ class GradientUpdater(Updater):
 
     accepts_reuse = False
 
-    def __init__(self, learning_rate: float = 1.0, max_step: float | None = None) -> None:
+    def __init__(self, learning_rate: float = 1.0, max_step: float | None = None, trust: float | None = None
+                 ) -> None:
         if not (np.isfinite(learning_rate) and learning_rate > 0):
             raise ValueError(
                 f"{type(self).__name__}: learning_rate must be finite and > 0, got {learning_rate}"
             )
         if max_step is not None and not max_step > 0:
             raise ValueError(f"{type(self).__name__}: max_step must be > 0 or None, got {max_step}")
+        if trust is not None and not (np.isfinite(trust) and trust > 0):
+            raise ValueError(f"{type(self).__name__}: trust must be finite and > 0 or None, got {trust}")
+        self.trust = None if trust is None else float(trust)
         self.learning_rate = float(learning_rate)
         self.max_step = None if max_step is None else float(max_step)
+        #: diagnostics of the last update, merged into its UpdateResult.info
+        self.info: dict[str, Any] = {}
 
     def gradient(self, batch: RolloutBatch, draws: np.ndarray, sigma: np.ndarray) -> np.ndarray | None:
         """(D, B) descent direction estimate, or None to keep theta this update (subclasses)."""
@@ -228,15 +277,34 @@ class GradientUpdater(Updater):
         sigma = np.broadcast_to(batch.noise_std, (theta.shape[0],))
         draws = noise_draws(batch.eps)
         check_full_draws(draws, sigma, type(self).__name__)
+        self.info = {}
         grad = self.gradient(batch, draws, sigma)
         if grad is None:
             return UpdateResult(theta=theta.copy(), info={"gradient_norm": 0.0, "skipped": True})
-        step = -self.learning_rate * grad
+        step = self.step(grad)
+        if self.trust is not None:
+            step = self.within_trust(step, sigma)
         if self.max_step is not None:
             top = np.abs(step).max(initial=0.0)
             if top > self.max_step:
                 step *= self.max_step / top
-        return UpdateResult(theta=theta + step, info={"gradient_norm": float(np.linalg.norm(grad))})
+        return UpdateResult(theta=theta + step,
+                            info={"gradient_norm": float(np.linalg.norm(grad)), **self.info})
+
+    def step(self, grad: np.ndarray) -> np.ndarray:
+        """delta theta for the estimate ``grad`` (D, B): -learning_rate x grad."""
+        return -self.learning_rate * grad
+
+    def within_trust(self, step: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+        """``step`` (D, B) shortened per DOF so that its root mean square over the DOF's bases is at most
+        ``trust`` x sigma_d, the std the batch explored with: the estimate is the gradient of the cost
+        smoothed over that noise and says nothing of the cost further out."""
+        assert self.trust is not None
+        rms = np.sqrt(np.mean(step * step, axis=1))
+        bound = self.trust * np.asarray(sigma, dtype=float)
+        scale = np.where(rms > bound, bound / np.where(rms > 0, rms, 1.0), 1.0)
+        self.info["trust_scale"] = float(scale.min(initial=1.0))
+        return step * scale[:, None]
 
 
 class REINFORCE(GradientUpdater):
@@ -246,6 +314,57 @@ class REINFORCE(GradientUpdater):
 
     def gradient(self, batch: RolloutBatch, draws: np.ndarray, sigma: np.ndarray) -> np.ndarray:
         return reinforce_gradient(draws, sigma, episodic_costs(batch))
+
+
+class REINFORCEKC(GradientUpdater):
+    """REINFORCE with the known control cost: its control variate and its implicit step
+    (:func:`known_control_gradient`; module docstring).
+
+    With a DOF coupling (DOF d explores as sign_d x DOF source_d, the dog's mirror) the exact parts follow the
+    coupled noise: E[psi_d L] = sign_d sum over d' coupled to the same source of sign_d' N R_d' theta_d', and
+    the implicit step's curvature is the sum of N R over those DOFs.
+
+    Args: as :class:`GradientUpdater`.
+    """
+
+    name = "reinforce_kc"
+
+    def __init__(self, learning_rate: float = 1.0, max_step: float | None = None, trust: float | None = 2.0
+                 ) -> None:
+        super().__init__(learning_rate, max_step, trust)
+        self._source: np.ndarray | None = None
+        self._sign: np.ndarray | None = None
+        self._curvature: np.ndarray | None = None
+
+    def couple(self, source: np.ndarray, sign: np.ndarray) -> None:
+        self._source, self._sign = np.asarray(source, dtype=int), np.asarray(sign, dtype=float)
+
+    def _exact_parts(self, theta: np.ndarray, nr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        # (E[psi L], curvature of the summed control cost along each parameter's noise direction)
+        if self._source is None:
+            return nr * theta, nr
+        assert self._sign is not None
+        src, sign = self._source, self._sign[:, None]
+        signed, curv = np.zeros_like(theta), np.zeros_like(theta)
+        np.add.at(signed, src, sign * nr * theta)
+        np.add.at(curv, src, nr)
+        return sign * signed[src], curv[src]
+
+    def gradient(self, batch: RolloutBatch, draws: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+        q, phi = validate_costs(batch.state_costs, batch.terminal_costs)
+        theta = np.asarray(batch.theta, dtype=float)
+        r = _r_diagonal(batch.control_weights, *theta.shape)
+        eps = np.asarray(batch.eps, dtype=float)
+        lin = np.einsum("db,kndb->k", r * theta, eps)
+        exact, self._curvature = self._exact_parts(theta, q.shape[1] * r)
+        exact[np.asarray(sigma) <= 0] = 0.0  # a DOF without noise has no estimate, and keeps its theta
+        grad, c = known_control_gradient(draws, sigma, q.sum(axis=1) + phi, lin, exact)
+        self.info = {"control_variate": c}
+        return grad
+
+    def step(self, grad: np.ndarray) -> np.ndarray:
+        assert self._curvature is not None
+        return -self.learning_rate * grad / (1.0 + self.learning_rate * self._curvature)
 
 
 class GPOMDP(GradientUpdater):
