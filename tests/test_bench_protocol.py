@@ -41,7 +41,7 @@ def test_every_updater_gets_the_same_number_of_settings_and_the_same_budget(n_do
             # never fewer roll-outs than the PI2 protocol's 505, and less than one more update beyond it
             assert protocol.BUDGET["viapoint"] <= rollouts < protocol.BUDGET["viapoint"] + lc.n_rollouts
             assert cfg.exploration.n_updates == lc.n_updates
-            if algo in ("reinforce", "gpomdp", "enac"):
+            if algo in protocol.GRADIENT:
                 assert cfg.exploration.kind == "gaussian_episodic" and lc.n_reuse == 0
             if algo in protocol.OWN_EXPLORATION:
                 assert cfg.algorithm_params["n_steps"] == 51
@@ -50,6 +50,23 @@ def test_every_updater_gets_the_same_number_of_settings_and_the_same_budget(n_do
                 assert lc.n_reuse == 0
     runs = {protocol.runs_per_updater(t) for t in ("viapoint", "dog")}
     assert runs == {12 + 4 * 2, 4 + 2 * 1}
+
+
+def test_ablations_are_their_updater_with_one_change_on_the_same_grid_and_only_run_when_named():
+    from pi2_ros.tasks import make_task
+
+    task = make_task("viapoint", {"n_dofs": 2})
+    assert protocol.updater_names(["all"]) == protocol.updater_names(list(UPDATERS))  # no ablation in "all"
+    for name, (base, changes) in protocol.VARIANTS.items():
+        assert name not in UPDATERS and base in UPDATERS
+        for mine, theirs in zip(protocol.grid("viapoint", name, 2), protocol.grid("viapoint", base, 2),
+                                strict=True):
+            assert mine == {**theirs, "params": {**theirs["params"], **changes}}
+            cfg = protocol.run_config("viapoint", {"n_dofs": 2}, name, mine, 0, task)
+            assert cfg.algorithm == base and cfg.algorithm_params == mine["params"]
+    assert protocol.updater_names(["reinforce_trust", "reinforce"]) == ["reinforce", "reinforce_trust"]
+    with pytest.raises(ValueError, match="ablations"):
+        protocol.updater_names(["reinforce_typo"])
 
 
 def test_successive_halving_runs_every_setting_once_and_the_finalists_on_every_seed():

@@ -73,7 +73,7 @@ def test_the_recommended_file_holds_what_the_tuning_chose_for_both_tasks(tmp_pat
 
 
 def test_updaters_that_cannot_reuse_get_no_reuse():
-    for name in ("reinforce", "gpomdp", "enac", "cmaes"):
+    for name in ("reinforce", "gpomdp", "reinforce_kc", "enac", "cmaes"):
         assert not UPDATERS[name].accepts_reuse
         cfg = resolve("viapoint", name, ARM2)
         assert cfg.learner.n_reuse == 0 and cfg.learner.new_per_update == cfg.learner.n_rollouts == 10

@@ -41,6 +41,7 @@ __all__ = [
     "GRID_SIZE",
     "OWN_EXPLORATION",
     "TUNING_SEEDS",
+    "VARIANTS",
     "check_seeds",
     "choose",
     "chosen_setting",
@@ -52,6 +53,7 @@ __all__ = [
     "runs_per_updater",
     "task_scale",
     "updater_names",
+    "updater_of",
 ]
 
 #: Seeds of the tuning runs and of the reported runs, per task.
@@ -66,12 +68,21 @@ GRID_SIZE: dict[str, int] = {"viapoint": 12, "dog": 4}
 #: units]; what ``sigma_factor`` multiplies.
 DOG_SCALE: dict[str, float] = {"sigma": 1000.0, "hip_sigma": 100.0}
 #: Order of the updaters in tables and legends (others follow alphabetically).
-ORDER = ("pi2", "reinforce", "gpomdp", "enac", "pi2_cma", "pibb", "cmaes", "cmaes_sep")
+ORDER = ("pi2", "reinforce", "gpomdp", "reinforce_kc", "enac", "pi2_cma", "pibb", "cmaes", "cmaes_sep")
 #: Settings of the grid that go on from the first tuning seed to the others.
 FINALISTS: dict[str, int] = {"viapoint": 4, "dog": 2}
 #: Updaters that sample their own noise (sigma is their sigma0; the run's exploration model is unused).
 OWN_EXPLORATION = ("cmaes", "cmaes_sep", "pibb", "pi2_cma")
-GRADIENT = ("reinforce", "gpomdp", "enac")
+GRADIENT = ("reinforce", "gpomdp", "reinforce_kc", "enac")
+#: Ablations of REINFORCE-KC (docs/benchmarks.md), tuned and run only when named in ``--algo``: a name, the
+#: updater it runs and the keywords that change it.  reinforce_trust: REINFORCE with REINFORCE-KC's trust
+#: region and without the known control cost; reinforce_kc_no_trust: REINFORCE-KC without its trust region.
+VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
+    "reinforce_trust": ("reinforce", {"trust": 2.0}),
+    "reinforce_kc_no_trust": ("reinforce_kc", {"trust": None}),
+}
+#: Exploration levels of the likelihood-ratio gradients' arm grid (x the task's scale, episodic noise).
+GRADIENT_LEVELS = (0.25, 1.0)
 #: Updaters the dog is not tuned or run with, and why.
 DOG_EXCLUDED = {
     "enac": "its regression is determined only after 301 roll-outs (6 free DOFs x 50 bases + 1 with the "
@@ -115,11 +126,12 @@ def _by_dofs(n_dofs: int, at_2: float, at_10: float, at_50: float) -> float:
 # grid's size, the budget, is the same either way.
 
 
-def _viapoint_rate_center(algo: str, n_dofs: int) -> float:
+def _viapoint_rate_center(algo: str, n_dofs: int, level: float = 1.0) -> float:
     # REINFORCE / GPOMDP steps scale like 1 / (cost curvature), which falls with d; eNAC steps along
-    # sigma^2 x the gradient, dimensionless
+    # sigma^2 x the gradient (the natural gradient for the Fisher matrix I / sigma^2), so its rate is
+    # centred at 1 / level^2 of the level-1 centre
     if algo == "enac":
-        return _by_dofs(n_dofs, 0.03, 0.03 / 9, 0.03 / 27)
+        return _by_dofs(n_dofs, 0.03, 0.03 / 9, 0.03 / 27) / level**2
     return _by_dofs(n_dofs, 0.3, 0.1, 0.03)
 
 
@@ -144,6 +156,9 @@ def _adapting_levels(algo: str, n_dofs: int) -> tuple[float, ...]:
 
 def grid(task: str, algo: str, n_dofs: int) -> list[dict[str, Any]]:
     """The tuning grid of ``algo`` on ``task`` (:data:`GRID_SIZE` settings; module docstring)."""
+    if algo in VARIANTS:
+        base, changes = VARIANTS[algo]
+        return [{**s, "params": {**s["params"], **changes}} for s in grid(task, base, n_dofs)]
     if task == "viapoint":
         out = _viapoint_grid(algo, n_dofs)
     elif task == "dog":
@@ -160,8 +175,11 @@ def _viapoint_grid(algo: str, n_dofs: int) -> list[dict[str, Any]]:
         return [_setting(noise, f, shape=shape, reuse=5) for noise in ("most_active", "gaussian_episodic")
                 for f in _pi2_levels(n_dofs) for shape in SHAPES]
     if algo in GRADIENT:
-        return [_setting("gaussian_episodic", 1.0, shape=shape, floor=0.1, params={"learning_rate": lr})
-                for shape in SHAPES for lr in _rates(_viapoint_rate_center(algo, n_dofs))]
+        # their exploration level is tuned (the likelihood ratio's precision and, for REINFORCE-KC, its trust
+        # region scale with it); the shape, which moved their tuning costs by under 3 %, is "parameters"
+        return [_setting("gaussian_episodic", level, shape="parameters", floor=0.1,
+                         params={"learning_rate": lr})
+                for level in GRADIENT_LEVELS for lr in _rates(_viapoint_rate_center(algo, n_dofs, level))]
     if algo in ("cmaes", "cmaes_sep"):
         return [_setting(None, f, shape=shape) for f in _cma_sigma0s(n_dofs) for shape in SHAPES]
     if algo in ("pibb", "pi2_cma"):
@@ -243,16 +261,22 @@ def task_scale(task: str, task_obj: Any, shape: str = "uniform") -> np.ndarray:
 
 
 def updater_names(names: list[str]) -> list[str]:
-    """The registered updaters ``names`` (``["all"]``: every one) in :data:`ORDER`; ValueError naming the
-    unknown ones."""
+    """The registered updaters ``names`` (``["all"]``: every one; :data:`VARIANTS` only by name) in
+    :data:`ORDER`; ValueError naming the unknown ones."""
     from pi2_ros.core.updaters import UPDATERS
 
     if names == ["all"]:
         names = list(UPDATERS)
-    unknown = [n for n in names if n not in UPDATERS]
+    unknown = [n for n in names if n not in UPDATERS and n not in VARIANTS]
     if unknown:
-        raise ValueError(f"unknown --algo {unknown}; registered: {', '.join(sorted(UPDATERS))}")
+        raise ValueError(f"unknown --algo {unknown}; registered: {', '.join(sorted(UPDATERS))}; "
+                         f"ablations: {', '.join(VARIANTS)}")
     return sorted(names, key=lambda a: (ORDER.index(a) if a in ORDER else len(ORDER), a))
+
+
+def updater_of(algo: str) -> str:
+    """The registered updater an ``--algo`` name runs: itself, or the one a :data:`VARIANTS` entry changes."""
+    return VARIANTS[algo][0] if algo in VARIANTS else algo
 
 
 def load_tuned(path: Path, task: str) -> dict[str, Any]:
@@ -306,7 +330,7 @@ def run_config(task: str, task_params: dict[str, Any], algo: str, setting: dict[
     return RunConfig(
         task=task,
         task_params=dict(task_params),
-        algorithm=algo,
+        algorithm=updater_of(algo),
         algorithm_params=params,
         exploration=ExplorationConfig(
             kind=setting["noise"] or "most_active",
