@@ -310,9 +310,11 @@ def test_reinforce_kc_exact_parts_follow_a_dof_coupling():
     np.testing.assert_allclose(curvature, 5.0)
 
 
-@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan")])
-def test_learning_rate_must_be_positive(bad):
-    from pi2_ros.core.updaters import make_updater
-
-    with pytest.raises(ValueError, match="learning_rate"):
-        make_updater("reinforce", learning_rate=bad)
+@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf"), "fast", None, True, [1.0]])
+@pytest.mark.parametrize("keyword", ["learning_rate", "trust", "max_step"])
+def test_a_bad_rate_trust_or_step_bound_is_refused_by_name(bad, keyword):
+    if bad is None and keyword != "learning_rate":
+        make_updater("reinforce_kc", **{keyword: None})  # None: off
+        return
+    with pytest.raises(ValueError, match=keyword):
+        make_updater("reinforce_kc", **{keyword: bad})

@@ -228,19 +228,21 @@ class GradientUpdater(Updater):
 
     def __init__(self, learning_rate: float = 1.0, max_step: float | None = None, trust: float | None = None
                  ) -> None:
-        if not (np.isfinite(learning_rate) and learning_rate > 0):
-            raise ValueError(
-                f"{type(self).__name__}: learning_rate must be finite and > 0, got {learning_rate}"
-            )
-        if max_step is not None and not max_step > 0:
-            raise ValueError(f"{type(self).__name__}: max_step must be > 0 or None, got {max_step}")
-        if trust is not None and not (np.isfinite(trust) and trust > 0):
-            raise ValueError(f"{type(self).__name__}: trust must be finite and > 0 or None, got {trust}")
-        self.trust = None if trust is None else float(trust)
-        self.learning_rate = float(learning_rate)
-        self.max_step = None if max_step is None else float(max_step)
+        self.learning_rate = self._positive("learning_rate", learning_rate)
+        self.max_step = None if max_step is None else self._positive("max_step", max_step)
+        self.trust = None if trust is None else self._positive("trust", trust)
         #: diagnostics of the last update, merged into its UpdateResult.info
         self.info: dict[str, Any] = {}
+
+    def _positive(self, name: str, value: Any) -> float:
+        # a keyword from a user's settings file: anything but a finite number > 0 is refused by name
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            number = math.nan
+        if isinstance(value, bool) or not (math.isfinite(number) and number > 0):
+            raise ValueError(f"{type(self).__name__}: {name} must be a finite number > 0, got {value!r}")
+        return number
 
     def gradient(self, batch: RolloutBatch, draws: np.ndarray, sigma: np.ndarray) -> np.ndarray | None:
         """(D, B) descent direction estimate, or None to keep theta this update (subclasses)."""
