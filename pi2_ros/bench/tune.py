@@ -39,7 +39,9 @@ __all__ = ["add_arguments", "recommended_block", "run", "stage_jobs", "tune_one"
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``pi2 bench tune``."""
     parser.add_argument("--task", choices=["viapoint", "dog"], default="viapoint")
-    parser.add_argument("--algo", nargs="+", default=["all"], help="updater names, or 'all' (default)")
+    parser.add_argument("--algo", nargs="+", default=["all"],
+                        help="updater names or ablations (protocol.VARIANTS), or 'all' (default: every "
+                        "registered updater)")
     parser.add_argument("--dofs", type=int, nargs="+", default=[2, 10, 50], help="via-point DOF counts")
     parser.add_argument("--json", type=Path, default=viapoint.DEFAULT_TUNED,
                         help="settings file to write (default: %(default)s)")

@@ -60,7 +60,9 @@ DEFAULT_TUNED = Path("docs/benchmarks/tuned.json")
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``pi2 bench viapoint``."""
     g = parser.add_argument_group("benchmark")
-    g.add_argument("--algo", nargs="+", default=["all"], help="updater names, or 'all' (default)")
+    g.add_argument("--algo", nargs="+", default=["all"],
+                   help="updater names or ablations (protocol.VARIANTS), or 'all' (default: every registered "
+                   "updater)")
     g.add_argument("--dofs", type=int, nargs="+", default=[2, 10, 50], help="DOF counts (links)")
     g.add_argument("--seeds", type=int, default=10, help="evaluation runs per updater and DOF count")
     g.add_argument("--first-seed", type=int, default=0, help="first evaluation seed (never a tuning seed)")
