@@ -42,9 +42,9 @@ eligibilities; Psi_{k,t} = the sum of those drawn at or before sample t):
   E[psi L] = N R theta, and its even part has expectation 0 against psi.  The estimate is
   REINFORCE(T + (1 - c) L) + c N R theta (T_k = phi_N + sum_t q_t), unbiased for any fixed c; c is the
   least-squares coefficient of T + L on L over the batch, clipped to [0, 1] (:func:`known_control_gradient`).
-  Far from the optimum the task and control gradients are unrelated and c is near 1: the control term's
-  share of the estimate's variance goes; near the optimum they cancel (T's gradient is -N R theta), c is 0
-  in most batches, and the estimate is REINFORCE's, whose variance then is small.  Its step is the implicit
+  Where the batch's task and control costs vary independently c is near 1 and the control term's share of
+  the estimate's variance goes; where they cancel (at the optimum T's gradient is -N R theta) c is near 0
+  and the estimate is REINFORCE's, whose variance then is small.  Its step is the implicit
   (proximal) step on the known quadratic: the new theta minimises g_T^T (theta' - theta) +
   |theta' - theta|^2 / (2 lr) + 0.5 N theta'^T R theta' (g_T = estimate - N R theta, the task's part), which
   is delta theta = -lr estimate / (1 + lr N R) per parameter: stable in the control directions at any
