@@ -176,8 +176,9 @@ def _viapoint_grid(algo: str, n_dofs: int) -> list[dict[str, Any]]:
                 for f in _pi2_levels(n_dofs) for shape in SHAPES]
     if algo in GRADIENT:
         # their exploration level is tuned (the likelihood ratio's precision and, for REINFORCE-KC, its trust
-        # region scale with it); the shape, which moved their tuning costs by under 3 %, is "parameters"
-        return [_setting("gaussian_episodic", level, shape="parameters", floor=0.1,
+        # region scale with it); the shape is "uniform", the lower of the two where they differed most
+        # (eNAC at 10 DOF, 12 % on the first tuning seed with level 1)
+        return [_setting("gaussian_episodic", level, shape="uniform", floor=0.1,
                          params={"learning_rate": lr})
                 for level in GRADIENT_LEVELS for lr in _rates(_viapoint_rate_center(algo, n_dofs, level))]
     if algo in ("cmaes", "cmaes_sep"):
