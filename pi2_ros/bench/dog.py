@@ -258,11 +258,12 @@ def _plot(entries: list[dict[str, Any]], out: Path, mirror: bool) -> Path:
 
 
 def _print(summary: dict[str, Any]) -> None:
+    width = max(len(e["algo"]) for e in summary["entries"])
     for e in summary["entries"]:
         f, g = e["final"], e["gain_m"]
         gain = "-" if g is None else f"{g['mean']:+.3f} m [{g['low_95']:+.3f}, {g['high_95']:+.3f}]"
         interval = f"[{f['low_95']:.0f}, {f['high_95']:.0f}]"
-        print(f"  {e['algo']:<10} final {f['mean']:.0f} +- {f['std']:.0f} {interval};"
+        print(f"  {e['algo']:<{width}} final {f['mean']:.0f} +- {f['std']:.0f} {interval};"
               f" landing gain {gain} ({e['landed_beyond_gap_runs']}/{len(e['seeds'])} land beyond the gap);"
               f" across {e['across_runs']}/{len(e['seeds'])}")
     best = min(summary["entries"], key=lambda e: e["final"]["mean"])["algo"]

@@ -268,13 +268,14 @@ def _print(summary: dict[str, Any]) -> None:
         print(f"\n{d}-DOF via-point, evaluation seeds {seeds}: final cost"
               f" mean +- std [95 % interval of the mean] (paper); via / acceleration / control; roll-outs to"
               f" {sp['factor']} x best = {sp['threshold']:.0f} (median over the runs that reach it)")
+        width = max(len(e["algo"]) for e in same)
         for e in same:
             f, t, s = e["final"], e["final_terms"], sp["per_algo"][e["algo"]]
             paper = "" if e["paper"] is None else f" ({e['paper']['mean']:.0f} +- {e['paper']['std']:.0f})"
             reach = f"{s['reached']}/{s['runs']} reach it" + (
                 f", median {s['median_reached']:.0f}" if s["median_reached"] is not None else "")
             interval = f"[{f['low_95']:.0f}, {f['high_95']:.0f}]"
-            print(f"  {e['algo']:<10} {f['mean']:>9.0f} +- {f['std']:<7.0f} {interval}"
+            print(f"  {e['algo']:<{width}} {f['mean']:>9.0f} +- {f['std']:<7.0f} {interval}"
                   f"{paper}; {t['via']['mean']:.0f} / {t['acceleration']['mean']:.0f} /"
                   f" {t['control']['mean']:.0f}; {reach}")
         low = lowest(summary, d)
