@@ -233,6 +233,13 @@ class GradientUpdater(Updater):
         self.trust = None if trust is None else self._positive("trust", trust)
         #: diagnostics of the last update, merged into its UpdateResult.info
         self.info: dict[str, Any] = {}
+        self._source: np.ndarray | None = None
+        self._sign: np.ndarray | None = None
+
+    def couple(self, source: np.ndarray, sign: np.ndarray) -> None:
+        """Kept for the rules whose estimate depends on it (eNAC's unknowns, REINFORCE-KC's exact parts):
+        DOF i explores as sign[i] x DOF source[i], so a coupled DOF's draws copy its source's."""
+        self._source, self._sign = np.asarray(source, dtype=int), np.asarray(sign, dtype=float)
 
     def _positive(self, name: str, value: Any) -> float:
         # a keyword from a user's settings file: anything but a finite number > 0 is refused by name
@@ -334,12 +341,7 @@ class REINFORCEKC(GradientUpdater):
     def __init__(self, learning_rate: float = 1.0, max_step: float | None = None, trust: float | None = 2.0
                  ) -> None:
         super().__init__(learning_rate, max_step, trust)
-        self._source: np.ndarray | None = None
-        self._sign: np.ndarray | None = None
         self._curvature: np.ndarray | None = None
-
-    def couple(self, source: np.ndarray, sign: np.ndarray) -> None:
-        self._source, self._sign = np.asarray(source, dtype=int), np.asarray(sign, dtype=float)
 
     def _exact_parts(self, theta: np.ndarray, nr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         # (E[psi L], curvature of the summed control cost along each parameter's noise direction)
@@ -400,14 +402,8 @@ class ENAC(GradientUpdater):
         if not (np.isfinite(rollouts_per_unknown) and rollouts_per_unknown >= 1.0):
             raise ValueError(f"ENAC: rollouts_per_unknown must be >= 1, got {rollouts_per_unknown}")
         self.rollouts_per_unknown = float(rollouts_per_unknown)
-        self._source: np.ndarray | None = None
-        self._sign: np.ndarray | None = None
         self._psi: list[np.ndarray] = []  # (P_free,) per collected roll-out
         self._costs: list[float] = []
-
-    def couple(self, source: np.ndarray, sign: np.ndarray) -> None:
-        """Coupled DOFs copy their source's draw: only the free DOFs are unknowns of the regression."""
-        self._source, self._sign = np.asarray(source, dtype=int), np.asarray(sign, dtype=float)
 
     def needed(self, n_dofs: int, n_bases: int) -> int:
         """Roll-outs per regression: ceil(rollouts_per_unknown x (free parameters + 1))."""
